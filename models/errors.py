@@ -1,0 +1,23 @@
+"""The project's exception hierarchy: every error the package raises on purpose derives from
+:class:`LadderClimbError`, and errors about bad user input also derive from :class:`ValueError`,
+so callers can catch either."""
+
+
+class LadderClimbError(Exception):
+    """Base class of every error raised on purpose by this project."""
+
+
+class InvalidLadderSpecError(LadderClimbError, ValueError):
+    """A ladder specification or preset name that cannot describe a real ladder."""
+
+
+class InvalidRobotOptionError(LadderClimbError, ValueError):
+    """A robot-model option (gripper preset, compliance stiffness, ...) out of its range."""
+
+
+class InvalidEnvOptionError(LadderClimbError, ValueError):
+    """An environment option that does not exist or is out of its range."""
+
+
+class InvalidActionError(LadderClimbError, ValueError):
+    """An action of the wrong shape, or with NaN or infinite entries."""

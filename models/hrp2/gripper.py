@@ -1,0 +1,104 @@
+"""The HRP-2 clamp: its geometry (used by the MJCF generator) and its presets (applied at run time).
+
+Hand frame (the body ``r_hand`` / ``l_hand``): origin at the wrist shock absorber, parallel to the
+forearm's frame; the fingers point along -z. A bar (rung or stringer) lies along the hand's y axis
+inside a rectangular cavity:
+
+    z = PALM_FACE_Z          palm (fixed): the bar rests against it when the hand pulls
+    x = +/- CAVITY_HALF_WIDTH side walls (fixed)
+    z = PALM_FACE_Z - CAVITY_BASE_DEPTH   inner face of the moving jaw's lip when fully shut
+
+The moving jaw (``RARM_JOINT6`` / ``LARM_JOINT6``) is a lip hinged at the +x wall's far end about
+-y: a positive angle swings the lip away from the palm and opens the cavity's far side, through
+which the bar enters. The jaw closes against a stop (the joint's lower limit); the stop angle sets
+the clearance, the gap in which the closed clamp lets the bar move along the pull direction.
+
+A hand pulled away from the bar (+z in the hand frame: the robot leaning back off the ladder)
+presses the bar on the lip, which is the clamp's weak point, as on the real robot (seed paper,
+IV-C): the lip opens once that pull exceeds the grip strength, the jaw servo's torque limit over
+the lever arm ``JAW_LEVER_M``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from models.errors import InvalidRobotOptionError
+
+PALM_FACE_Z = -0.06  # [m] in the hand frame
+CAVITY_HALF_WIDTH = 0.0375  # [m] fits a 70 mm flat stringer across the clamp
+CAVITY_BASE_DEPTH = 0.036  # [m] along the pull direction: fits the norms' thickest (35 mm) rung
+WALL_THICKNESS = 0.01  # [m]
+HAND_HALF_LENGTH_Y = 0.03  # [m] along the bar
+LIP_THICKNESS = 0.01  # [m]
+# The jaw's hinge: beyond the +x wall, level with the shut lip's mid-plane.
+JAW_HINGE_X = CAVITY_HALF_WIDTH + WALL_THICKNESS
+JAW_HINGE_Z = PALM_FACE_Z - CAVITY_BASE_DEPTH - LIP_THICKNESS / 2
+JAW_LEVER_M = JAW_HINGE_X  # [m] hinge to the cavity's centre line, where the bar presses
+GRIP_SITE_Z = PALM_FACE_Z - CAVITY_BASE_DEPTH / 2  # [m] the clamp frame: cavity centre
+
+CLEARANCE_RANGE_M = (0.0, 0.03)
+STRENGTH_RANGE_N = (10.0, 3000.0)
+
+
+def check_in_range(field: str, value: float, bounds: tuple[float, float], unit: str) -> None:
+    """Raises InvalidRobotOptionError unless ``value`` is finite and within ``bounds``."""
+    low, high = bounds
+    if not (isinstance(value, (int, float)) and math.isfinite(value) and low <= value <= high):
+        raise InvalidRobotOptionError(
+            f"{field} = {value!r} {unit} is outside the allowed range [{low}, {high}] {unit}"
+        )
+
+
+@dataclass(frozen=True)
+class GripperPreset:
+    """A clamp variant.
+
+    Attributes:
+        name: preset name.
+        strength_n: pull [N] on the bar, at the cavity's centre line, that the closed jaw resists
+            before it opens.
+        clearance_m: gap [m] between the shut lip and a 35 mm bar resting on the palm; smaller
+            bars get this plus the difference in diameter.
+    """
+
+    name: str
+    strength_n: float
+    clearance_m: float
+
+    def __post_init__(self) -> None:
+        check_in_range("strength_n", self.strength_n, STRENGTH_RANGE_N, "N")
+        check_in_range("clearance_m", self.clearance_m, CLEARANCE_RANGE_M, "m")
+
+    @property
+    def jaw_torque_limit_nm(self) -> float:
+        """The jaw servo's torque limit [N m] that gives this strength."""
+        return self.strength_n * JAW_LEVER_M
+
+    @property
+    def jaw_stop_rad(self) -> float:
+        """Jaw angle [rad] of the closing stop that leaves this clearance."""
+        return math.asin(self.clearance_m / JAW_LEVER_M)
+
+
+GRIPPER_PRESETS = {
+    # The clamp of the seed paper: loose (a large gap, Fig. 8) and weak at the lip.
+    "hrp2_2014": GripperPreset("hrp2_2014", strength_n=120.0, clearance_m=0.015),
+    # The redesigned clamp made after the paper: tight and strong enough to hang on.
+    "firm": GripperPreset("firm", strength_n=1500.0, clearance_m=0.002),
+}
+DEFAULT_GRIPPER = "hrp2_2014"
+
+
+def gripper_preset(name_or_preset: str | GripperPreset) -> GripperPreset:
+    """Returns the preset of that name (or the preset itself)."""
+    if isinstance(name_or_preset, GripperPreset):
+        return name_or_preset
+    try:
+        return GRIPPER_PRESETS[name_or_preset]
+    except (KeyError, TypeError):
+        raise InvalidRobotOptionError(
+            f"gripper={name_or_preset!r} is not a gripper preset; "
+            f"allowed: {sorted(GRIPPER_PRESETS)} or a GripperPreset"
+        ) from None

@@ -1,0 +1,53 @@
+"""Where the HRP-2 MJCF lives and what it declares, read from the file itself (no mujoco import)."""
+
+from __future__ import annotations
+
+import functools
+import pathlib
+import xml.etree.ElementTree as ET
+
+_MJCF_PATH = pathlib.Path(__file__).with_name("hrp2.xml")
+
+
+def mjcf_path() -> pathlib.Path:
+    """Path of the HRP-2 MJCF file, the one model that MuJoCo and pinocchio both load."""
+    return _MJCF_PATH
+
+
+@functools.lru_cache(maxsize=1)
+def _tree() -> ET.Element:
+    return ET.parse(_MJCF_PATH).getroot()
+
+
+def _servo_joints() -> tuple[str, ...]:
+    return tuple(a.get("joint") for a in _tree().find("actuator").iter("position"))
+
+
+def velocity_limits() -> dict[str, float]:
+    """Velocity limit [rad/s] of each servo joint, from the MJCF's ``velocity_limit:`` numerics."""
+    prefix = "velocity_limit:"
+    return {
+        n.get("name")[len(prefix):]: float(n.get("data"))
+        for n in _tree().find("custom").iter("numeric")
+        if n.get("name").startswith(prefix)
+    }
+
+
+SERVO_JOINTS: tuple[str, ...] = _servo_joints()  # actuator order = action order
+GRIPPER_JOINTS = ("RARM_JOINT6", "LARM_JOINT6")
+ANKLE_COMPLIANCE_JOINTS = (
+    "R_ANKLE_COMPLIANCE_ROLL",
+    "R_ANKLE_COMPLIANCE_PITCH",
+    "L_ANKLE_COMPLIANCE_ROLL",
+    "L_ANKLE_COMPLIANCE_PITCH",
+)
+WRIST_COMPLIANCE_JOINTS = (
+    "R_WRIST_COMPLIANCE_ROLL",
+    "R_WRIST_COMPLIANCE_PITCH",
+    "L_WRIST_COMPLIANCE_ROLL",
+    "L_WRIST_COMPLIANCE_PITCH",
+)
+# Sites, in the order the observation lists them.
+FORCE_SENSOR_SITES = ("r_ankle_ft", "l_ankle_ft", "r_wrist_ft", "l_wrist_ft")
+SOLE_SITES = ("r_sole", "l_sole")
+GRIPPER_SITES = ("r_gripper", "l_gripper")
