@@ -188,7 +188,9 @@ class Builder:
         torque = preset.jaw_torque_limit_nm
         ET.SubElement(jaw, "joint", name=name, type="hinge", axis="0 -1 0",
                       range=fmt((stop, open_)), armature=fmt(S.GRIPPER_ARMATURE_KG_M2),
-                      damping="0.02", actuatorfrcrange=fmt((-torque, torque)))
+                      damping="0.02", actuatorfrcrange=fmt((-torque, torque)),
+                      # A stiff stop: the jaw presses on it with the full grip torque.
+                      solreflimit="0.004 1")
         self.custom.append(ET.Element("numeric", name=f"velocity_limit:{name}",
                                       data=fmt(S.GRIPPER_VELOCITY_RAD_S)))
         # The command range reaches below the stop: a shut command presses the lip on its stop

@@ -84,7 +84,7 @@ class GripperPreset:
 
 GRIPPER_PRESETS = {
     # The clamp of the seed paper: loose (a large gap, Fig. 8) and weak at the lip.
-    "hrp2_2014": GripperPreset("hrp2_2014", strength_n=120.0, clearance_m=0.015),
+    "hrp2_2014": GripperPreset("hrp2_2014", strength_n=200.0, clearance_m=0.015),
     # The redesigned clamp made after the paper: tight and strong enough to hang on.
     "firm": GripperPreset("firm", strength_n=1500.0, clearance_m=0.002),
 }

@@ -1,0 +1,41 @@
+"""Gymnasium environments in which an HRP-2 humanoid climbs industrial ladders.
+
+``import ladder_env`` registers the environments (also ``gym.register_envs(ladder_env)``):
+
+| id | task | default ladder | max_episode_steps (5 ms each) |
+|---|---|---|---|
+| LadderClimb-v0 | climb until both feet stand on rung 4 or higher (or the landing) | iso14122 | 12000 (60 s) |
+| LadderDescend-v0 | from a high rung, hands grasping, climb down to the floor | iso14122 | 12000 (60 s) |
+| LadderMount-v0 | grasp the ladder with both hands, a foot on the first rung | iso14122 | 4000 (20 s) |
+| LadderToScaffold-v0 | climb, step onto the platform and stand on it | scaffold | 24000 (120 s) |
+| InclinedLadderClimb-v0 | climb the DRC 2013 60 deg ladder to its landing | drc_2013 | 24000 (120 s) |
+"""
+
+from gymnasium.envs.registration import register
+
+from ladder_env.actions import ActionMapping
+from ladder_env.ladder_env import CONTROL_PERIOD_S, LadderEnv
+from ladder_env.observation import observation_structure
+from ladder_env.randomization import PhysicsParameters, Randomization
+
+ENTRY_POINT = "ladder_env.ladder_env:LadderEnv"
+ENV_IDS = {
+    "LadderClimb-v0": (dict(task="climb"), 12000),
+    "LadderDescend-v0": (dict(task="descend"), 12000),
+    "LadderMount-v0": (dict(task="mount"), 4000),
+    "LadderToScaffold-v0": (dict(task="to_scaffold", ladder="scaffold"), 24000),
+    "InclinedLadderClimb-v0": (dict(task="climb", ladder="drc_2013"), 24000),
+}
+
+for _env_id, (_kwargs, _steps) in ENV_IDS.items():
+    register(id=_env_id, entry_point=ENTRY_POINT, kwargs=_kwargs, max_episode_steps=_steps)
+
+__all__ = [
+    "ActionMapping",
+    "CONTROL_PERIOD_S",
+    "ENV_IDS",
+    "LadderEnv",
+    "PhysicsParameters",
+    "Randomization",
+    "observation_structure",
+]

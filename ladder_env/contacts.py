@@ -1,0 +1,131 @@
+"""Which part of the robot touches which part of the world, read from MuJoCo's contact list.
+
+Limbs: the two feet (sole plate and ankle block) and the two clamps (palm, walls, jaw). World
+parts: ``floor``, ``rung_<i>``, ``landing``, and the rest of the ladder (stringers, rails, cage).
+A clamp *grasps* a bar when its jaw is shut (within ``JAW_SHUT_TOLERANCE_RAD`` of its stop) and
+one of its geoms touches that bar.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from models.ladder import FLOOR, LANDING, RUNG_PREFIX, LadderSpec
+
+LIMBS = ("right_foot", "left_foot", "right_hand", "left_hand")
+LIMB_GEOMS = {
+    "right_foot": ("r_sole", "r_ankle"),
+    "left_foot": ("l_sole", "l_ankle"),
+    "right_hand": ("r_palm", "r_clamp_wall_front", "r_clamp_wall_back", "r_clamp_jaw"),
+    "left_hand": ("l_palm", "l_clamp_wall_front", "l_clamp_wall_back", "l_clamp_jaw"),
+}
+HAND_JAW_JOINTS = {"right_hand": "RARM_JOINT6", "left_hand": "LARM_JOINT6"}
+JAW_SHUT_TOLERANCE_RAD = 0.15
+
+# Codes of world parts in ``level`` arrays: 0 floor, i for rung_i, n_rungs + 1 for the landing.
+NO_CONTACT = -2
+OTHER_LADDER_PART = -1
+
+
+@dataclass(frozen=True)
+class ContactReport:
+    """The contacts of one instant.
+
+    Attributes:
+        limb_parts: for each limb, the names of the world geoms it touches (sorted).
+        other: (robot geom, world geom) pairs of robot parts other than the limbs touching the
+            world (a knee cover on a rung, a hip on the floor, ...).
+        grasped: for each hand, the bar it grasps ("" if none).
+        limb_levels: (4,) int array, per limb in LIMBS order, the highest level it touches:
+            0 floor, i rung i, n_rungs + 1 landing, -1 another ladder part only, -2 nothing.
+    """
+
+    limb_parts: dict[str, tuple[str, ...]]
+    other: tuple[tuple[str, str], ...]
+    grasped: dict[str, str]
+    limb_levels: np.ndarray
+
+    def as_info(self) -> dict:
+        return {**{limb: self.limb_parts[limb] for limb in LIMBS}, "other": self.other}
+
+
+class ContactClassifier:
+    """Precomputes, for a compiled scene, what each geom is; then classifies contacts."""
+
+    def __init__(self, model: mujoco.MjModel, ladder: LadderSpec) -> None:
+        self.model = model
+        robot_root = model.body("waist").id
+        is_robot_body = np.zeros(model.nbody, dtype=bool)
+        for body in range(model.nbody):
+            b = body
+            while b not in (0, robot_root):
+                b = model.body_parentid[b]
+            is_robot_body[body] = b == robot_root
+        self.is_robot_geom = is_robot_body[model.geom_bodyid]
+        self.geom_limb = np.full(model.ngeom, -1, dtype=np.int64)
+        for index, limb in enumerate(LIMBS):
+            for name in LIMB_GEOMS[limb]:
+                self.geom_limb[model.geom(name).id] = index
+        # Level of each world geom (see ContactReport.limb_levels).
+        self.geom_level = np.full(model.ngeom, OTHER_LADDER_PART, dtype=np.int64)
+        self.geom_level[model.geom(FLOOR).id] = 0
+        for i in range(1, ladder.n_rungs + 1):
+            self.geom_level[model.geom(f"{RUNG_PREFIX}{i}").id] = i
+        if ladder.landing:
+            self.geom_level[model.geom(LANDING).id] = ladder.n_rungs + 1
+        self.geom_names = [model.geom(g).name for g in range(model.ngeom)]
+        self.jaw_qpos = {hand: model.jnt_qposadr[model.joint(joint).id]
+                         for hand, joint in HAND_JAW_JOINTS.items()}
+        self.jaw_stop = {hand: model.jnt_range[model.joint(joint).id, 0]
+                         for hand, joint in HAND_JAW_JOINTS.items()}
+
+    def refresh_jaw_stops(self) -> None:
+        """Re-reads the jaw stops (after a gripper preset changed the joint ranges)."""
+        for hand, joint in HAND_JAW_JOINTS.items():
+            self.jaw_stop[hand] = self.model.jnt_range[self.model.joint(joint).id, 0]
+
+    def pairs(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
+        """(robot geom ids, world geom ids) of the current robot-world contacts."""
+        geoms = data.contact.geom[: data.ncon]  # (ncon, 2)
+        if geoms.shape[0] == 0:
+            empty = np.zeros(0, dtype=np.int64)
+            return empty, empty
+        robot_first = self.is_robot_geom[geoms[:, 0]] & ~self.is_robot_geom[geoms[:, 1]]
+        robot_second = self.is_robot_geom[geoms[:, 1]] & ~self.is_robot_geom[geoms[:, 0]]
+        robot = np.concatenate([geoms[robot_first, 0], geoms[robot_second, 1]])
+        world = np.concatenate([geoms[robot_first, 1], geoms[robot_second, 0]])
+        return robot, world
+
+    def report(self, data: mujoco.MjData) -> ContactReport:
+        robot, world = self.pairs(data)
+        limb_parts: dict[str, set[str]] = {limb: set() for limb in LIMBS}
+        levels = np.full(len(LIMBS), NO_CONTACT, dtype=np.int64)
+        other = set()
+        for r, w in zip(robot.tolist(), world.tolist()):
+            limb = self.geom_limb[r]
+            if limb < 0:
+                other.add((self.geom_names[r], self.geom_names[w]))
+                continue
+            limb_parts[LIMBS[limb]].add(self.geom_names[w])
+            levels[limb] = max(levels[limb], self.geom_level[w])
+        grasped = {}
+        for hand in ("right_hand", "left_hand"):
+            shut = data.qpos[self.jaw_qpos[hand]] < self.jaw_stop[hand] + JAW_SHUT_TOLERANCE_RAD
+            # Rungs before stringers and rails: a clamp on a rung may brush a stringer.
+            bars = sorted((p for p in limb_parts[hand] if p != FLOOR and p != LANDING),
+                          key=lambda p: (not p.startswith(RUNG_PREFIX), p))
+            grasped[hand] = bars[0] if shut and bars else ""
+        return ContactReport(
+            limb_parts={limb: tuple(sorted(parts)) for limb, parts in limb_parts.items()},
+            other=tuple(sorted(other)),
+            grasped=grasped,
+            limb_levels=levels,
+        )
+
+    def non_limb_touches_floor(self, data: mujoco.MjData) -> bool:
+        """True when a robot part other than a foot or a clamp touches the floor (a fall)."""
+        robot, world = self.pairs(data)
+        return bool(np.any((self.geom_limb[robot] < 0) & (self.geom_level[world] == 0)))

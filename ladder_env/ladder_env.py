@@ -1,0 +1,451 @@
+"""The Gymnasium environment: HRP-2 on a ladder, stepped at the robot's 5 ms control period.
+
+## Action
+Box(-1, 1, (30,), float32): joint position targets of the 30 servos (``models.hrp2.SERVO_JOINTS``
+order), normalized; see ladder_env.actions for the mapping and ``env.unwrapped.action_mapping``
+(``to_joint_targets`` / ``to_action``) to convert both ways.
+
+## Observation
+Box((136,), or (161,) with privileged state, float64): see ladder_env.observation for the table;
+``env.unwrapped.observation_structure`` maps each field to its slice.
+
+## Reward
+``reward = reward_progress + reward_effort + reward_success + reward_failure`` (each in ``info``):
+- reward_progress: PROGRESS_WEIGHT x the change of the task's progress potential [m] this step;
+- reward_effort: -EFFORT_WEIGHT x mean over servos of (torque / torque limit)^2;
+- reward_success: SUCCESS_BONUS on the step the task succeeds;
+- reward_failure: -FAILURE_PENALTY on a fall, a servo switched off or an unstable simulation.
+
+## Episode end
+terminated: success, a fall (a robot part other than feet and clamps touches the floor, the waist
+below FALL_WAIST_HEIGHT_M, or the waist tilted more than FALL_TILT_RAD), a servo switched off by
+the servo protection, or an unstable simulation. truncated: only the TimeLimit of the
+registration (``max_episode_steps``).
+
+## Info (the same keys at every step and at reset)
+is_success / success, failure ("none", "fall", "servo_off", "simulation_unstable"),
+highest_rung (per limb, the highest level touched so far: 0 floor or none, i rung i,
+n_rungs + 1 landing), contacts (per limb the world geoms touched, "other" for the rest), grasping
+(per hand the bar its shut clamp holds, "" if none), servo_on (30 bools), servo_off_joints,
+the reward terms, time [s], and ladder (the episode's LadderSpec).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+from gymnasium import spaces
+
+from ladder_env.actions import ActionMapping, validate_action
+from ladder_env.contacts import LIMBS, ContactClassifier
+from ladder_env.observation import ObservationBuilder
+from ladder_env.randomization import (
+    ModelParameterWriter,
+    PhysicsParameters,
+    Randomization,
+    draw_physics_parameters,
+    randomization_from_option,
+)
+from ladder_env.scene import DEFAULT_CAMERA, build_scene
+from ladder_env.servo_protection import ServoProtection
+from ladder_env.tasks import TASKS, Snapshot, Task
+from models.errors import InvalidEnvOptionError, InvalidLadderSpecError
+from models.hrp2 import GRIPPER_JOINTS, GripperPreset, gripper_preset
+from models.hrp2 import spec as hrp2_spec
+from models.ladder import PRESET_NAMES, LadderSpec, ladder_preset
+
+CONTROL_PERIOD_S = 0.005  # HRP-2's 200 Hz control loop
+PHYSICS_TIMESTEP_S = 0.001
+PROGRESS_WEIGHT = 100.0  # reward per metre of progress (1 per cm)
+EFFORT_WEIGHT = 0.01
+SUCCESS_BONUS = 100.0
+FAILURE_PENALTY = 10.0
+FALL_WAIST_HEIGHT_M = 0.3
+FALL_TILT_RAD = 1.2
+UNSTABLE_SPEED = 100.0  # [m/s] or [rad/s]: faster than any real motion of HRP-2
+SETTLE_STEPS_ON_LADDER = 100  # physics steps at reset so an on-ladder start settles in contact
+JAW_SHUT_COMMAND_RAD = -1.0  # normalized command that presses a jaw shut (the range's low end)
+FAILURES = ("none", "fall", "servo_off", "simulation_unstable")
+RENDER_MODES = ("human", "rgb_array", "depth_array")
+
+
+class LadderEnv(gym.Env):
+    """HRP-2 climbing a ladder. Use the registered ids (``LadderClimb-v0``, ...).
+
+    Args:
+        task: "climb", "descend", "mount" or "to_scaffold".
+        ladder: a preset name (``models.ladder.PRESET_NAMES``) or a LadderSpec; default: the
+            task's (iso14122 or scaffold).
+        gripper: "hrp2_2014" (the seed paper's weak, loose clamp), "firm", or a GripperPreset.
+        randomize: False, True (every part of ladder_env.Randomization) or a Randomization.
+        target_rung: rung to reach for climbing tasks (default 4, or the landing if any).
+        ankle_stiffness: ankle compliance stiffness [N m/rad] (default 5e3; 400..5e3).
+        ankle_damping: ankle compliance damping [N m s/rad] (default 50; 10..60).
+        wrist_compliance: False makes the wrists rigid.
+        privileged_observation: append simulator state to the observation.
+        servo_off_after_s: servo protection trip time [s] at the torque limit.
+        render_mode: None, "human", "rgb_array" or "depth_array".
+        width, height: image size [px]; camera_name: "side", "front", "back" or "track";
+        camera_id: a camera index (-1: free camera); default_camera_config: free camera
+        settings (azimuth, elevation, distance, lookat); visual_options: MuJoCo mjVIS flags.
+    """
+
+    metadata = {"render_modes": list(RENDER_MODES), "render_fps": int(round(1 / CONTROL_PERIOD_S))}
+
+    def __init__(
+        self,
+        task: str = "climb",
+        ladder: str | LadderSpec | None = None,
+        gripper: str | GripperPreset = "hrp2_2014",
+        randomize: bool | Randomization = False,
+        target_rung: int | None = None,
+        ankle_stiffness: float = hrp2_spec.ANKLE_STIFFNESS_NM_PER_RAD,
+        ankle_damping: float = hrp2_spec.ANKLE_DAMPING_NMS_PER_RAD,
+        wrist_compliance: bool = True,
+        privileged_observation: bool = False,
+        servo_off_after_s: float = 0.5,
+        render_mode: str | None = None,
+        width: int = 640,
+        height: int = 480,
+        camera_name: str | None = None,
+        camera_id: int | None = None,
+        default_camera_config: dict | None = None,
+        visual_options: dict | None = None,
+        **unknown_options: Any,
+    ) -> None:
+        if unknown_options:
+            raise InvalidEnvOptionError(
+                f"unknown option(s) {sorted(unknown_options)}; allowed: "
+                f"{sorted(self._option_names())}")
+        self._init_kwargs = dict(
+            task=task, ladder=ladder, gripper=gripper, randomize=randomize,
+            target_rung=target_rung, ankle_stiffness=ankle_stiffness,
+            ankle_damping=ankle_damping, wrist_compliance=wrist_compliance,
+            privileged_observation=privileged_observation, servo_off_after_s=servo_off_after_s,
+            render_mode=render_mode, width=width, height=height, camera_name=camera_name,
+            camera_id=camera_id, default_camera_config=default_camera_config,
+            visual_options=visual_options)
+        if task not in TASKS:
+            raise InvalidEnvOptionError(f"task={task!r} is not a task; allowed: {sorted(TASKS)}")
+        if target_rung is not None and (not isinstance(target_rung, (int, np.integer))
+                                        or target_rung < 1):
+            raise InvalidEnvOptionError(f"target_rung={target_rung!r} must be None or an int >= 1")
+        self.task: Task = TASKS[task](target_rung)
+        self._ladder_option = self.task.default_ladder if ladder is None else ladder
+        if not isinstance(self._ladder_option, (str, LadderSpec)):
+            raise InvalidEnvOptionError(
+                f"ladder={ladder!r} must be a preset name {PRESET_NAMES} or a LadderSpec")
+        if isinstance(self._ladder_option, str):
+            ladder_preset(self._ladder_option)  # raises InvalidLadderSpecError on bad names
+        self.randomization = randomization_from_option(randomize)
+        self.nominal_parameters = PhysicsParameters(
+            gripper=gripper_preset(gripper), ankle_stiffness_nm_per_rad=ankle_stiffness,
+            ankle_damping_nms_per_rad=ankle_damping)
+        if not isinstance(wrist_compliance, (bool, np.bool_)):
+            raise InvalidEnvOptionError(f"wrist_compliance={wrist_compliance!r} must be a bool")
+        self.wrist_compliance = bool(wrist_compliance)
+        if not (isinstance(servo_off_after_s, (int, float)) and 0 < servo_off_after_s <= 60):
+            raise InvalidEnvOptionError(
+                f"servo_off_after_s={servo_off_after_s!r} s must be in (0, 60] s")
+        self.servo_off_after_s = float(servo_off_after_s)
+        if render_mode is not None and render_mode not in RENDER_MODES:
+            raise InvalidEnvOptionError(
+                f"render_mode={render_mode!r}; allowed: None or one of {RENDER_MODES}")
+        self.render_mode = render_mode
+        self._render_options = dict(width=width, height=height, camera_id=camera_id,
+                                    camera_name=camera_name, default_cam_config=default_camera_config,
+                                    visual_options=visual_options)
+        if camera_id is None and camera_name is None and default_camera_config is None:
+            self._render_options["camera_name"] = DEFAULT_CAMERA
+        self.privileged_observation = bool(privileged_observation)
+        self.frame_skip = int(round(CONTROL_PERIOD_S / PHYSICS_TIMESTEP_S))
+
+        # The nominal ladder's scene fixes the spaces; a randomized ladder rebuilds the scene.
+        self.ladder = self._nominal_ladder()
+        self._build(self.ladder)
+        self.action_space = spaces.Box(-1.0, 1.0, (self.model.nu,), dtype=np.float32)
+        size = self._observer.size
+        self.observation_space = spaces.Box(-np.inf, np.inf, (size,), dtype=np.float64)
+        self._episode_ready = False
+
+    # -- construction -------------------------------------------------------------------------
+    @staticmethod
+    def _option_names() -> set[str]:
+        import inspect
+
+        return {name for name, p in inspect.signature(LadderEnv.__init__).parameters.items()
+                if p.kind is p.POSITIONAL_OR_KEYWORD and name != "self"}
+
+    def _nominal_ladder(self) -> LadderSpec:
+        option = self._ladder_option
+        return ladder_preset(option) if isinstance(option, str) else option
+
+    def _draw_ladder(self) -> LadderSpec:
+        option = self._ladder_option
+        if isinstance(option, str) and self.randomization and self.randomization.ladder:
+            return ladder_preset(option, self.np_random)
+        return self._nominal_ladder()
+
+    def _build(self, ladder: LadderSpec) -> None:
+        if self.task.target_level(ladder) < 0:
+            raise InvalidLadderSpecError(f"ladder {ladder.name!r} has no target level")
+        self.model = build_scene(ladder, wrist_compliance=self.wrist_compliance)
+        self.model.opt.timestep = PHYSICS_TIMESTEP_S
+        self.data = mujoco.MjData(self.model)
+        self.action_mapping = ActionMapping(self.model.actuator_ctrlrange)
+        self._contacts = ContactClassifier(self.model, ladder)
+        self._observer = ObservationBuilder(self.model, self.privileged_observation)
+        self.observation_structure = self._observer.structure
+        robot_bodies = np.flatnonzero(self._contacts_robot_bodies())
+        self._parameters = ModelParameterWriter(self.model, robot_bodies)
+        self._servos = ServoProtection(self.model, self.servo_off_after_s)
+        self._servo_qpos = self.model.jnt_qposadr[self.model.actuator_trnid[:, 0]]
+        self._jaw_actuators = np.array([self.model.actuator(n).id for n in GRIPPER_JOINTS])
+        self._sole_sites = [self.model.site(n).id for n in ("r_sole", "l_sole")]
+        self._gripper_sites = [self.model.site(n).id for n in ("r_gripper", "l_gripper")]
+        self._waist = self.model.body("waist").id
+        self._ladder_vector = ladder.task_vector()
+        self._renderer = None
+        self._built_ladder = ladder
+
+    def _contacts_robot_bodies(self) -> np.ndarray:
+        waist = self.model.body("waist").id
+        robot = np.zeros(self.model.nbody, dtype=bool)
+        for body in range(self.model.nbody):
+            b = body
+            while b not in (0, waist):
+                b = self.model.body_parentid[b]
+            robot[body] = b == waist
+        return robot
+
+    # -- Gymnasium API ------------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        if options:
+            raise InvalidEnvOptionError(
+                f"reset options {sorted(options)} are not supported; reset takes none")
+        ladder = self._draw_ladder()
+        if ladder != self._built_ladder:
+            self.close()
+            self._build(ladder)
+        self.ladder = ladder
+        params = draw_physics_parameters(self.nominal_parameters, self.randomization,
+                                         self.np_random, self.model.nbody)
+        self.physics_parameters = params
+        self._parameters.write(params)
+        self._contacts.refresh_jaw_stops()
+        self._servos.reset()
+
+        mujoco.mj_resetData(self.model, self.data)
+        jaw_stop = params.gripper.jaw_stop_rad
+        qpos = self.task.initial_qpos(self.model, ladder, wrist_compliance=self.wrist_compliance,
+                                      jaw_stop_rad=jaw_stop)
+        noise = self.randomization.initial_posture_noise_rad if self.randomization else None
+        if noise:
+            body_servos = np.setdiff1d(np.arange(self.model.nu), self._jaw_actuators)
+            qpos[self._servo_qpos[body_servos]] += self.np_random.uniform(
+                -noise, noise, body_servos.size)
+            low, high = self.model.jnt_range[self.model.actuator_trnid[body_servos, 0]].T
+            qpos[self._servo_qpos[body_servos]] = np.clip(qpos[self._servo_qpos[body_servos]],
+                                                          low, high)
+        self.data.qpos[:] = qpos
+        ctrl = qpos[self._servo_qpos].copy()
+        if self.task.starts_on_ladder:
+            ctrl[self._jaw_actuators] = self.model.actuator_ctrlrange[self._jaw_actuators, 0]
+        self.data.ctrl[:] = ctrl
+        mujoco.mj_forward(self.model, self.data)
+        if self.task.starts_on_ladder:
+            mujoco.mj_step(self.model, self.data, nstep=SETTLE_STEPS_ON_LADDER)
+            self.data.time = 0.0
+
+        self._step_count = 0
+        self._failure = "none"
+        self._succeeded = False
+        self._highest = np.zeros(len(LIMBS), dtype=np.int64)
+        self._sensor_rng = self.np_random if (self.randomization
+                                              and self.randomization.sensor_noise) else None
+        snapshot = self._snapshot()
+        self._progress = self.task.progress(ladder, snapshot)
+        self._last_obs = self._observation(snapshot)
+        self._episode_ready = True
+        zero_terms = dict(reward_progress=0.0, reward_effort=0.0, reward_success=0.0,
+                          reward_failure=0.0)
+        info = self._info(snapshot, zero_terms)
+        if self.render_mode == "human":
+            self.render()
+        return self._last_obs.copy(), info
+
+    def step(self, action):
+        if not self._episode_ready:
+            raise gym.error.ResetNeeded("call reset() before step()")
+        targets = self.action_mapping.to_joint_targets(action)
+        self.data.ctrl[:] = targets
+        unstable = not self._advance_physics()
+        if unstable:
+            return self._unstable_step()
+        self._step_count += 1
+        self._servos.update(self.data, CONTROL_PERIOD_S)
+        snapshot = self._snapshot()
+        failure = self._failure_of(snapshot)
+        success = (not self._succeeded) and failure == "none" and \
+            self.task.is_success(self.ladder, snapshot)
+        progress = self.task.progress(self.ladder, snapshot)
+        torque_fraction = self.data.actuator_force / self.model.actuator_forcerange[:, 1]
+        terms = dict(
+            reward_progress=PROGRESS_WEIGHT * (progress - self._progress),
+            reward_effort=-EFFORT_WEIGHT * float(np.mean(torque_fraction**2)),
+            reward_success=SUCCESS_BONUS if success else 0.0,
+            reward_failure=-FAILURE_PENALTY if failure != "none" else 0.0,
+        )
+        self._progress = progress
+        self._succeeded = self._succeeded or success
+        self._failure = failure
+        obs = self._observation(snapshot)
+        self._last_obs = obs
+        terminated = success or failure != "none"
+        self._episode_ready = not terminated
+        info = self._info(snapshot, terms)
+        if self.render_mode == "human":
+            self.render()
+        return obs.copy(), float(sum(terms.values())), terminated, False, info
+
+    # -- stepping -----------------------------------------------------------------------------
+    def _advance_physics(self) -> bool:
+        """Steps the physics one control period; False if the simulation became unstable."""
+        warnings_before = self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number
+        mujoco.mj_step(self.model, self.data, nstep=self.frame_skip)
+        bad = self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number != warnings_before
+        return not (bad or not np.all(np.isfinite(self.data.qpos))
+                    or not np.all(np.isfinite(self.data.qvel))
+                    or np.abs(self.data.qvel).max() > UNSTABLE_SPEED)
+
+    def _unstable_step(self):
+        """Ends the episode without exposing the blown-up state: the last good observation."""
+        self._failure = "simulation_unstable"
+        self._episode_ready = False
+        self._step_count += 1
+        terms = dict(reward_progress=0.0, reward_effort=0.0, reward_success=0.0,
+                     reward_failure=-FAILURE_PENALTY)
+        info = self._info(self._last_snapshot, terms)
+        return self._last_obs.copy(), float(sum(terms.values())), True, False, info
+
+    def _snapshot(self) -> Snapshot:
+        d = self.data
+        waist_z_axis = d.xmat[self._waist].reshape(3, 3)[:, 2]
+        mujoco.mj_subtreeVel(self.model, d)  # MuJoCo computes subtree velocities on demand
+        snapshot = Snapshot(
+            contacts=self._contacts.report(d),
+            com=d.subtree_com[self._waist].copy(),
+            com_velocity=d.subtree_linvel[self._waist].copy(),
+            sole_heights=np.array([d.site_xpos[s, 2] for s in self._sole_sites]),
+            gripper_positions=np.array([d.site_xpos[s] for s in self._gripper_sites]),
+            waist_tilt_rad=float(math.acos(np.clip(waist_z_axis[2], -1.0, 1.0))),
+        )
+        self._highest = np.maximum(self._highest, snapshot.contacts.limb_levels)
+        self._last_snapshot = snapshot
+        return snapshot
+
+    def _failure_of(self, snapshot: Snapshot) -> str:
+        if not self._servos.servo_on.all():
+            return "servo_off"
+        waist_height = self.data.xpos[self._waist, 2]
+        if (self._contacts.non_limb_touches_floor(self.data) or waist_height < FALL_WAIST_HEIGHT_M
+                or snapshot.waist_tilt_rad > FALL_TILT_RAD):
+            return "fall"
+        return "none"
+
+    def _observation(self, snapshot: Snapshot) -> np.ndarray:
+        return self._observer.build(
+            self.data, self._servos.servo_on, self.task.target_level(self.ladder),
+            self._ladder_vector, snapshot.contacts.limb_levels, self._sensor_rng)
+
+    def _info(self, snapshot: Snapshot, terms: dict[str, float]) -> dict[str, Any]:
+        success = bool(self._succeeded)
+        servo_on = self._servos.servo_on.copy()
+        return {
+            "is_success": success,
+            "success": success,
+            "failure": self._failure,
+            "highest_rung": dict(zip(LIMBS, self._highest.tolist())),
+            "contacts": snapshot.contacts.as_info(),
+            "grasping": dict(snapshot.contacts.grasped),
+            "servo_on": servo_on,
+            "servo_off_joints": tuple(self.model.actuator(int(a)).name
+                                      for a in np.flatnonzero(~servo_on)),
+            **terms,
+            "time": float(self._step_count * CONTROL_PERIOD_S),
+            "ladder": self.ladder,
+        }
+
+    # -- rendering ----------------------------------------------------------------------------
+    def render(self):
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; pass render_mode= to make")
+            return None
+        if self._renderer is None:
+            from gymnasium.envs.mujoco.mujoco_rendering import MujocoRenderer
+
+            options = dict(self._render_options)
+            self._renderer = MujocoRenderer(self.model, self.data, **options)
+        return self._renderer.render(self.render_mode)
+
+    def close(self) -> None:
+        if getattr(self, "_renderer", None) is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    # -- pickling: rebuild from the options, then restore the episode's state -------------------
+    def __getstate__(self):
+        state = {"init_kwargs": self._init_kwargs,
+                 "np_random_state": self.np_random.bit_generator.state if self._np_random
+                 else None}
+        if self._episode_ready or getattr(self, "_step_count", 0):
+            state["ladder"] = self.ladder
+            state["physics_parameters"] = self.physics_parameters
+            state["physics"] = {name: getattr(self.data, name).copy()
+                                for name in ("qpos", "qvel", "act", "ctrl", "qacc_warmstart")}
+            state["time"] = self.data.time
+            state["episode"] = dict(
+                step_count=self._step_count, failure=self._failure, succeeded=self._succeeded,
+                highest=self._highest.copy(), progress=self._progress,
+                last_obs=self._last_obs.copy(), episode_ready=self._episode_ready,
+                servo_on=self._servos.servo_on.copy(), saturated_s=self._servos.saturated_s.copy())
+        return state
+
+    def __setstate__(self, state):
+        self.__init__(**state["init_kwargs"])
+        if state["np_random_state"] is not None:
+            self.np_random.bit_generator.state = state["np_random_state"]
+        if "physics" not in state:
+            return
+        if state["ladder"] != self._built_ladder:
+            self._build(state["ladder"])
+        self.ladder = state["ladder"]
+        self.physics_parameters = state["physics_parameters"]
+        self._parameters.write(self.physics_parameters)
+        self._contacts.refresh_jaw_stops()
+        episode = state["episode"]
+        self._servos.reset()
+        for a in np.flatnonzero(~episode["servo_on"]):
+            self._servos.servo_on[a] = False
+            self.model.actuator_gainprm[a, 0] = 0.0
+            self.model.actuator_biasprm[a, :3] = 0.0
+        self._servos.saturated_s[:] = episode["saturated_s"]
+        for name, value in state["physics"].items():
+            getattr(self.data, name)[:] = value
+        self.data.time = state["time"]
+        mujoco.mj_forward(self.model, self.data)
+        self._step_count = episode["step_count"]
+        self._failure = episode["failure"]
+        self._succeeded = episode["succeeded"]
+        self._highest = episode["highest"]
+        self._progress = episode["progress"]
+        self._last_obs = episode["last_obs"]
+        self._episode_ready = episode["episode_ready"]
+        self._sensor_rng = self.np_random if (self.randomization
+                                              and self.randomization.sensor_noise) else None
+        self._snapshot()

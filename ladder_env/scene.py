@@ -1,0 +1,57 @@
+"""Composes the simulated scene: the HRP-2 MJCF, the floor and a ladder, with cameras.
+
+The robot's MJCF file is the root of the scene (so robot names stay unprefixed, exactly those
+that pinocchio reads from the same file); the floor and the ladder are added to its worldbody.
+"""
+
+from __future__ import annotations
+
+import mujoco
+from dm_control import mjcf
+
+from models.hrp2 import WRIST_COMPLIANCE_JOINTS, mjcf_path
+from models.ladder import LadderSpec, add_floor, add_ladder
+
+# Cameras of the scene (names usable as ``camera_name=``). "side" is the default.
+CAMERAS = {
+    "side": dict(pos=[0.9, -3.2, 1.5], xyaxes=[1, 0, 0, 0, 0.3, 1]),
+    "front": dict(pos=[3.4, -1.8, 1.9], xyaxes=[0.47, 0.88, 0, -0.25, 0.13, 1]),
+    "back": dict(pos=[-2.6, -0.8, 1.7], xyaxes=[0.3, -0.95, 0, 0.3, 0.1, 1]),
+}
+DEFAULT_CAMERA = "side"
+# A camera that follows the robot's centre of mass from its right side.
+TRACKING_CAMERA = "track"
+
+
+def build_scene(ladder: LadderSpec, *, wrist_compliance: bool = True) -> mujoco.MjModel:
+    """Compiles the robot standing at the origin in front of ``ladder``.
+
+    Args:
+        ladder: the ladder to add.
+        wrist_compliance: False removes the wrist shock absorbers' hinges (the wrists are then
+            rigid; pinocchio's matching model is ``pinocchio_model(wrist_compliance=False)``).
+    """
+    root = mjcf.from_path(str(mjcf_path()))
+    if not wrist_compliance:
+        _remove_joints(root, WRIST_COMPLIANCE_JOINTS)
+    root.visual.headlight.ambient = [0.35, 0.35, 0.35]
+    root.visual.headlight.diffuse = [0.5, 0.5, 0.5]
+    add_floor(root)
+    add_ladder(root, ladder)
+    for name, placement in CAMERAS.items():
+        root.worldbody.add("camera", name=name, mode="fixed", fovy=50, **placement)
+    root.find("body", "waist").add(
+        "camera", name=TRACKING_CAMERA, mode="trackcom", pos=[0.6, -2.6, 0.6],
+        xyaxes=[1, 0, 0, 0, 0.25, 1], fovy=50)
+    return mujoco.MjModel.from_xml_string(root.to_xml_string(), root.get_assets())
+
+
+def _remove_joints(root: mjcf.RootElement, names) -> None:
+    """Removes hinge joints (welding their bodies) and their entries in the keyframes."""
+    joints = root.find_all("joint")  # free joint first, then hinges, in qpos order
+    qpos_index = {joint.name: 7 + i for i, joint in enumerate(joints[1:])}
+    dropped = sorted(qpos_index[name] for name in names)
+    for key in root.keyframe.key:
+        key.qpos = [v for i, v in enumerate(key.qpos) if i not in dropped]
+    for name in names:
+        root.find("joint", name).remove()
