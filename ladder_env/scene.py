@@ -7,16 +7,29 @@ that pinocchio reads from the same file); the floor and the ladder are added to 
 from __future__ import annotations
 
 import mujoco
+import numpy as np
 from dm_control import mjcf
 
 from models.hrp2 import WRIST_COMPLIANCE_JOINTS, mjcf_path
 from models.ladder import LadderSpec, add_floor, add_ladder
 
-# Cameras of the scene (names usable as ``camera_name=``). "side" is the default.
+
+
+def _look_at(position, target) -> dict:
+    """Camera placement (pos, xyaxes) at ``position`` looking at ``target``, z up [m]."""
+    position, target = np.asarray(position, float), np.asarray(target, float)
+    forward = (target - position) / np.linalg.norm(target - position)
+    right = np.cross(forward, [0.0, 0.0, 1.0])
+    right /= np.linalg.norm(right)
+    up = np.cross(right, forward)
+    return dict(pos=position.tolist(), xyaxes=[*right.tolist(), *up.tolist()])
+
+
+# Fixed cameras of the scene (names usable as ``camera_name=``), aimed at the lower ladder.
 CAMERAS = {
-    "side": dict(pos=[0.9, -3.2, 1.5], xyaxes=[1, 0, 0, 0, 0.3, 1]),
-    "front": dict(pos=[3.4, -1.8, 1.9], xyaxes=[0.47, 0.88, 0, -0.25, 0.13, 1]),
-    "back": dict(pos=[-2.6, -0.8, 1.7], xyaxes=[0.3, -0.95, 0, 0.3, 0.1, 1]),
+    "side": _look_at([0.3, -4.2, 1.4], [0.3, 0.0, 1.1]),
+    "front": _look_at([3.2, -2.6, 2.4], [0.3, 0.0, 1.1]),
+    "back": _look_at([-2.8, -1.4, 2.0], [0.3, 0.0, 1.1]),
 }
 DEFAULT_CAMERA = "side"
 # A camera that follows the robot's centre of mass from its right side.
@@ -34,6 +47,8 @@ def build_scene(ladder: LadderSpec, *, wrist_compliance: bool = True) -> mujoco.
     root = mjcf.from_path(str(mjcf_path()))
     if not wrist_compliance:
         _remove_joints(root, WRIST_COMPLIANCE_JOINTS)
+    root.asset.add("texture", name="sky", type="skybox", builtin="gradient",
+                   rgb1=[0.55, 0.7, 0.9], rgb2=[0.95, 0.97, 1.0], width=256, height=256)
     root.visual.headlight.ambient = [0.35, 0.35, 0.35]
     root.visual.headlight.diffuse = [0.5, 0.5, 0.5]
     add_floor(root)
