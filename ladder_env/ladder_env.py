@@ -172,6 +172,11 @@ class LadderEnv(gym.Env):
         self.observation_space = spaces.Box(-np.inf, np.inf, (size,), dtype=np.float64)
         self._episode_ready = False
 
+    @property
+    def dt(self) -> float:
+        """Control period [s]: one step() (as in Gymnasium's MuJoCo environments)."""
+        return self.model.opt.timestep * self.frame_skip
+
     # -- construction -------------------------------------------------------------------------
     @staticmethod
     def _option_names() -> set[str]:
