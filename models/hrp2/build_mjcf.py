@@ -169,16 +169,18 @@ class Builder:
         self.clamp(hand, side, prefix)
 
     def clamp(self, hand, side: str, prefix: str) -> None:
+        # Stiff contacts between the clamp and a bar (see spec.GRIPPER_CONTACT_SOLREF).
+        contact = dict(solref=fmt(S.GRIPPER_CONTACT_SOLREF), solmix=fmt(S.GRIPPER_CONTACT_SOLMIX))
         wall_half_z = (G.CAVITY_BASE_DEPTH + 0.02) / 2
         palm_half_x = G.CAVITY_HALF_WIDTH + G.WALL_THICKNESS
         self.geom(hand, f"{side}_palm", COLOR_CLAMP, type="box",
                   size=(palm_half_x, G.HAND_HALF_LENGTH_Y, 0.015),
-                  pos=(0, 0, G.PALM_FACE_Z + 0.015))
+                  pos=(0, 0, G.PALM_FACE_Z + 0.015), **contact)
         for wall_side, x_sign in (("front", 1.0), ("back", -1.0)):
             self.geom(hand, f"{side}_clamp_wall_{wall_side}", COLOR_CLAMP, type="box",
                       size=(G.WALL_THICKNESS / 2, G.HAND_HALF_LENGTH_Y, wall_half_z),
                       pos=(x_sign * (G.CAVITY_HALF_WIDTH + G.WALL_THICKNESS / 2), 0,
-                           G.PALM_FACE_Z - wall_half_z + 0.01))
+                           G.PALM_FACE_Z - wall_half_z + 0.01), **contact)
         self.site(hand, f"{side}_gripper", (0, 0, G.GRIP_SITE_Z))
         preset = G.GRIPPER_PRESETS[G.DEFAULT_GRIPPER]
         jaw = self.body(hand, f"{prefix}_LINK6", (G.JAW_HINGE_X, 0, G.JAW_HINGE_Z),
@@ -186,6 +188,11 @@ class Builder:
         name = f"{prefix}_JOINT6"
         stop, open_ = preset.jaw_stop_rad, S.GRIPPER_JAW_OPEN_RAD
         torque = preset.jaw_torque_limit_nm
+        # A shut command must saturate the jaw on its stop for every allowed grip strength.
+        strongest = G.STRENGTH_RANGE_N[1] * G.JAW_LEVER_M
+        if S.GRIPPER_KP_NM_PER_RAD * S.GRIPPER_COMMAND_BELOW_STOP_RAD < strongest:
+            raise ValueError(f"GRIPPER_KP_NM_PER_RAD x GRIPPER_COMMAND_BELOW_STOP_RAD must reach "
+                             f"{strongest} N m, the jaw torque of the strongest grip")
         ET.SubElement(jaw, "joint", name=name, type="hinge", axis="0 -1 0",
                       range=fmt((stop, open_)), armature=fmt(S.GRIPPER_ARMATURE_KG_M2),
                       damping="0.02", actuatorfrcrange=fmt((-torque, torque)),
@@ -203,7 +210,7 @@ class Builder:
         lip_half_x = (G.JAW_HINGE_X + G.CAVITY_HALF_WIDTH - 0.005) / 2
         self.geom(jaw, f"{side}_clamp_jaw", COLOR_CLAMP, type="box",
                   size=(lip_half_x, G.HAND_HALF_LENGTH_Y, G.LIP_THICKNESS / 2),
-                  pos=(-lip_half_x - 0.003, 0, 0))
+                  pos=(-lip_half_x - 0.003, 0, 0), **contact)
 
     @staticmethod
     def mirrored(fig: S.JointFigures, prefix: str) -> S.JointFigures:

@@ -73,9 +73,20 @@ SERVO_DAMPING_RATIO = 0.8
 
 GRIPPER_JAW_OPEN_RAD = 1.6  # fully open jaw
 GRIPPER_VELOCITY_RAD_S = 3.0  # plausible
-GRIPPER_KP_NM_PER_RAD = 60.0  # plausible; large enough to saturate at the stop
+# plausible; large enough that a shut command (GRIPPER_COMMAND_BELOW_STOP_RAD below the lowest
+# stop, 0 rad) saturates the jaw at the strongest allowed grip (3000 N x 0.0475 m = 142.5 N m):
+# 400 x 0.4 = 160 N m. (60 gave only 26.5 N m shut, so the "firm" clamp, 71.25 N m, began to
+# open at about 700 N, under half its 1500 N strength.) build_mjcf checks this.
+GRIPPER_KP_NM_PER_RAD = 400.0
 GRIPPER_ARMATURE_KG_M2 = 0.002  # plausible
 GRIPPER_COMMAND_BELOW_STOP_RAD = 0.4  # commands below the stop press the jaw shut at full force
+# plausible: contacts of the clamp (palm, walls, jaw) are stiff, as steel on steel: a 4 ms time
+# constant (MuJoCo's default 20 ms let a bar sink about 1 cm into the 10 mm lip under a 900 N
+# pull, and pass through it at 1350 N, below the firm clamp's strength; now about 1 mm at 1.5 kN). The large solmix makes a clamp
+# contact use these values rather than the average with the bar's; friction is unaffected (MuJoCo
+# takes the larger of the two geoms' frictions).
+GRIPPER_CONTACT_SOLREF = (0.004, 1.0)
+GRIPPER_CONTACT_SOLMIX = 100.0
 
 # --- geometry (reference: offsets between joint frames) ---------------------------------------
 
