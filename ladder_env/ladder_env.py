@@ -53,7 +53,7 @@ from ladder_env.randomization import (
 from ladder_env.scene import DEFAULT_CAMERA, build_scene
 from ladder_env.servo_protection import ServoProtection
 from ladder_env.tasks import TASKS, Snapshot, Task
-from models.errors import InvalidEnvOptionError, InvalidLadderSpecError
+from models.errors import DisplayUnavailableError, InvalidEnvOptionError, InvalidLadderSpecError
 from models.hrp2 import GRIPPER_JOINTS, GripperPreset, gripper_preset
 from models.hrp2 import spec as hrp2_spec
 from models.ladder import PRESET_NAMES, LadderSpec, ladder_preset
@@ -167,6 +167,7 @@ class LadderEnv(gym.Env):
         # The nominal ladder's scene fixes the spaces; a randomized ladder rebuilds the scene.
         self.ladder = self._nominal_ladder()
         self._build(self.ladder)
+        self._check_render_options()
         self.action_space = spaces.Box(-1.0, 1.0, (self.model.nu,), dtype=np.float32)
         size = self._observer.size
         self.observation_space = spaces.Box(-np.inf, np.inf, (size,), dtype=np.float64)
@@ -185,6 +186,30 @@ class LadderEnv(gym.Env):
         return {name for name, p in inspect.signature(LadderEnv.__init__).parameters.items()
                 if p.kind is p.POSITIONAL_OR_KEYWORD and name != "self"}
 
+    def _check_render_options(self) -> None:
+        """Rejects image sizes and cameras the renderer would silently misuse (an unknown camera
+        name renders the free camera; a camera index out of range is a fatal MuJoCo error)."""
+        options = self._render_options
+        for name in ("width", "height"):
+            value = options[name]
+            if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) \
+                    or value < 1:
+                raise InvalidEnvOptionError(f"{name}={value!r} must be an int >= 1 [px]")
+        cameras = [self.model.camera(i).name for i in range(self.model.ncam)]
+        camera_name, camera_id = options["camera_name"], options["camera_id"]
+        if camera_name is not None and camera_id is not None:
+            raise InvalidEnvOptionError(
+                f"camera_name={camera_name!r} and camera_id={camera_id!r}: give one at most")
+        if camera_name is not None and camera_name not in cameras:
+            raise InvalidEnvOptionError(
+                f"camera_name={camera_name!r} is not a camera; allowed: {cameras}")
+        if camera_id is not None and (isinstance(camera_id, (bool, np.bool_))
+                                      or not isinstance(camera_id, (int, np.integer))
+                                      or not -1 <= camera_id < self.model.ncam):
+            raise InvalidEnvOptionError(
+                f"camera_id={camera_id!r} must be -1 (free camera) or a camera index in "
+                f"[0, {self.model.ncam}) ({cameras})")
+
     def _nominal_ladder(self) -> LadderSpec:
         option = self._ladder_option
         return ladder_preset(option) if isinstance(option, str) else option
@@ -197,7 +222,8 @@ class LadderEnv(gym.Env):
 
     def _build(self, ladder: LadderSpec) -> None:
         if self.task.target_level(ladder) < 0:
-            raise InvalidLadderSpecError(f"ladder {ladder.name!r} has no target level")
+            raise InvalidLadderSpecError(
+                f"ladder {ladder.name!r} has no target level for task {self.task.name!r}")
         self.model = build_scene(ladder, wrist_compliance=self.wrist_compliance)
         self.model.opt.timestep = PHYSICS_TIMESTEP_S
         self.data = mujoco.MjData(self.model)
@@ -394,6 +420,12 @@ class LadderEnv(gym.Env):
         if self._renderer is None:
             from gymnasium.envs.mujoco.mujoco_rendering import MujocoRenderer
 
+            if self.render_mode == "human":
+                _require_display()
+            # The offscreen framebuffer must hold the image (else the excess stays black).
+            visual = self.model.vis.global_
+            visual.offwidth = max(visual.offwidth, self._render_options["width"])
+            visual.offheight = max(visual.offheight, self._render_options["height"])
             options = dict(self._render_options)
             self._renderer = MujocoRenderer(self.model, self.data, **options)
         return self._renderer.render(self.render_mode)
@@ -454,3 +486,22 @@ class LadderEnv(gym.Env):
         self._sensor_rng = self.np_random if (self.randomization
                                               and self.randomization.sensor_noise) else None
         self._snapshot()
+        # _snapshot() read the contacts of mj_forward at the restored qpos, which the original
+        # never saw (its last contacts are from its last substep's start): keep its record.
+        self._highest = episode["highest"].copy()
+
+
+def _require_display() -> None:
+    """Raises DisplayUnavailableError where GLFW cannot start: the viewer's next GLFW call
+    would otherwise abort the whole process (a failed assertion inside GLFW)."""
+    import warnings
+
+    import glfw
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # GLFW reports the missing display as a warning too
+        started = glfw.init()
+    if not started:
+        raise DisplayUnavailableError(
+            'render_mode="human" needs a display (none found: set DISPLAY, or run under a '
+            'virtual X server such as xvfb-run); offscreen modes: "rgb_array", "depth_array"')

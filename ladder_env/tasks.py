@@ -109,7 +109,8 @@ class ToScaffoldTask(ClimbTask):
     default_ladder = "scaffold"
 
     def target_level(self, ladder: LadderSpec) -> int:
-        return ladder.n_rungs + 1
+        # -1 (no target: the environment rejects the ladder) when there is no platform.
+        return ladder.n_rungs + 1 if ladder.landing else -1
 
     def progress(self, ladder: LadderSpec, snapshot: Snapshot) -> float:
         height = super().progress(ladder, snapshot)

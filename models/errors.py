@@ -21,3 +21,7 @@ class InvalidEnvOptionError(LadderClimbError, ValueError):
 
 class InvalidActionError(LadderClimbError, ValueError):
     """An action of the wrong shape, or with NaN or infinite entries."""
+
+
+class DisplayUnavailableError(LadderClimbError, RuntimeError):
+    """render_mode="human" without a display (GLFW cannot open a window)."""
