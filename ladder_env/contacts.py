@@ -3,7 +3,8 @@
 Limbs: the two feet (sole plate and ankle block) and the two clamps (palm, walls, jaw). World
 parts: ``floor``, ``rung_<i>``, ``landing``, and the rest of the ladder (stringers, rails, cage).
 A clamp *grasps* a bar when its jaw is shut (within ``JAW_SHUT_TOLERANCE_RAD`` of its stop) and
-one of its geoms touches that bar.
+the bar is in it: one of the clamp's geoms touches the bar, or the bar's axis (a rung's or a
+stringer's) runs through the shut cavity, where the loose clamp lets it float without touching.
 """
 
 from __future__ import annotations
@@ -13,7 +14,8 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from models.ladder import FLOOR, LANDING, RUNG_PREFIX, LadderSpec
+from models.hrp2 import gripper as clamp
+from models.ladder import FLOOR, LANDING, LEFT_STRINGER, RIGHT_STRINGER, RUNG_PREFIX, LadderSpec
 
 LIMBS = ("right_foot", "left_foot", "right_hand", "left_hand")
 LIMB_GEOMS = {
@@ -23,6 +25,7 @@ LIMB_GEOMS = {
     "left_hand": ("l_palm", "l_clamp_wall_front", "l_clamp_wall_back", "l_clamp_jaw"),
 }
 HAND_JAW_JOINTS = {"right_hand": "RARM_JOINT6", "left_hand": "LARM_JOINT6"}
+HAND_BODIES = {"right_hand": "r_hand", "left_hand": "l_hand"}
 JAW_SHUT_TOLERANCE_RAD = 0.15
 
 # Codes of world parts in ``level`` arrays: 0 floor, i for rung_i, n_rungs + 1 for the landing.
@@ -39,14 +42,17 @@ class ContactReport:
         other: (robot geom, world geom) pairs of robot parts other than the limbs touching the
             world (a knee cover on a rung, a hip on the floor, ...).
         grasped: for each hand, the bar it grasps ("" if none).
-        limb_levels: (4,) int array, per limb in LIMBS order, the highest level it touches:
+        limb_levels: (4,) int array, per limb in LIMBS order, the highest level it touches (or,
+            for a hand, grasps):
             0 floor, i rung i, n_rungs + 1 landing, -1 another ladder part only, -2 nothing.
+        non_limb_on_floor: a robot part other than a foot or a clamp touches the floor.
     """
 
     limb_parts: dict[str, tuple[str, ...]]
     other: tuple[tuple[str, str], ...]
     grasped: dict[str, str]
     limb_levels: np.ndarray
+    non_limb_on_floor: bool
 
     def as_info(self) -> dict:
         return {**{limb: self.limb_parts[limb] for limb in LIMBS}, "other": self.other}
@@ -64,6 +70,7 @@ class ContactClassifier:
             while b not in (0, robot_root):
                 b = model.body_parentid[b]
             is_robot_body[body] = b == robot_root
+        self.robot_bodies = np.flatnonzero(is_robot_body)
         self.is_robot_geom = is_robot_body[model.geom_bodyid]
         self.geom_limb = np.full(model.ngeom, -1, dtype=np.int64)
         for index, limb in enumerate(LIMBS):
@@ -81,6 +88,33 @@ class ContactClassifier:
                          for hand, joint in HAND_JAW_JOINTS.items()}
         self.jaw_stop = {hand: model.jnt_range[model.joint(joint).id, 0]
                          for hand, joint in HAND_JAW_JOINTS.items()}
+        self.hand_body = {hand: model.body(name).id for hand, name in HAND_BODIES.items()}
+        # Bar axes, world frame: (name, point, unit direction).
+        along_stringer = np.array([ladder.cot_angle, 0.0, 1.0]) / np.hypot(ladder.cot_angle, 1.0)
+        self.bars = [(f"{RUNG_PREFIX}{i}", ladder.rung_center(i), np.array([0.0, 1.0, 0.0]))
+                     for i in range(1, ladder.n_rungs + 1)]
+        self.bars += [(name, np.array([ladder.base_distance, side * ladder.stringer_y, 0.0]),
+                       along_stringer)
+                      for name, side in ((LEFT_STRINGER, 1.0), (RIGHT_STRINGER, -1.0))]
+
+    def bar_in_cavity(self, data: mujoco.MjData, hand: str) -> str:
+        """The bar whose axis runs through the hand's cavity (between palm, walls and the shut
+        lip, within the clamp's length), or ""."""
+        body = self.hand_body[hand]
+        origin = data.xpos[body]
+        rotation = data.xmat[body].reshape(3, 3)  # hand -> world
+        stop = self.jaw_stop[hand]
+        depth = clamp.CAVITY_BASE_DEPTH + clamp.JAW_LEVER_M * np.sin(stop)
+        for name, point, direction in self.bars:
+            p = rotation.T @ (point - origin)  # a point of the axis, hand frame
+            d = rotation.T @ direction
+            if abs(d[1]) < 0.5:  # the bar must run across the clamp, along its y axis
+                continue
+            on_axis = p - (p[1] / d[1]) * d  # where the axis crosses the hand's y = 0 plane
+            if (abs(on_axis[0]) <= clamp.CAVITY_HALF_WIDTH
+                    and clamp.PALM_FACE_Z - depth <= on_axis[2] <= clamp.PALM_FACE_Z):
+                return name
+        return ""
 
     def refresh_jaw_stops(self) -> None:
         """Re-reads the jaw stops (after a gripper preset changed the joint ranges)."""
@@ -117,15 +151,18 @@ class ContactClassifier:
             # Rungs before stringers and rails: a clamp on a rung may brush a stringer.
             bars = sorted((p for p in limb_parts[hand] if p != FLOOR and p != LANDING),
                           key=lambda p: (not p.startswith(RUNG_PREFIX), p))
-            grasped[hand] = bars[0] if shut and bars else ""
+            if not shut:
+                grasped[hand] = ""
+                continue
+            grasped[hand] = bars[0] if bars else self.bar_in_cavity(data, hand)
+            if grasped[hand].startswith(RUNG_PREFIX):  # a held rung is reached, touching or not
+                index = LIMBS.index(hand)
+                levels[index] = max(levels[index], int(grasped[hand][len(RUNG_PREFIX):]))
         return ContactReport(
             limb_parts={limb: tuple(sorted(parts)) for limb, parts in limb_parts.items()},
             other=tuple(sorted(other)),
             grasped=grasped,
             limb_levels=levels,
+            non_limb_on_floor=bool(np.any((self.geom_limb[robot] < 0)
+                                          & (self.geom_level[world] == 0))),
         )
-
-    def non_limb_touches_floor(self, data: mujoco.MjData) -> bool:
-        """True when a robot part other than a foot or a clamp touches the floor (a fall)."""
-        robot, world = self.pairs(data)
-        return bool(np.any((self.geom_limb[robot] < 0) & (self.geom_level[world] == 0)))

@@ -25,11 +25,13 @@ HAND_ON_RUNG_ROTATION = np.array([[0.0, 0.0, -1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 
 # A sole stands on a rung with the rung's axis this far [m] ahead of the ankle.
 RUNG_AHEAD_OF_ANKLE_M = 0.03
 FOOT_HALF_SPACING_M = 0.095
+HAND_REACH_ABOVE_FOOT_M = 1.35  # hands on the highest rung at most this high above the lower foot
 MAX_STEP = 0.2  # [rad] or [m] per IK iteration
 MAX_ITERATIONS = 600
+POLISH_AFTER_ITERATIONS = 250
 CONTACT_TOLERANCE = 2e-3  # [m] and [rad], all contact errors together
 CONTACT_WEIGHT = 30.0  # of the contact objectives, against 1 for balance
-BALANCE_WEIGHT = 0.1  # of the CoM and waist-attitude objectives
+BALANCE_WEIGHT = 0.3  # of the CoM and waist-attitude objectives
 COM_BEHIND_FEET_M = 0.05
 HAND_INSET_FROM_STRINGER_M = 0.08  # preferred
 CLAMP_CLEARANCE_TO_STRINGER_M = 0.06  # least: the clamp is 0.06 m long along the bar
@@ -60,13 +62,13 @@ class LadderStance:
 def descend_stance_candidates(ladder: LadderSpec, lowest_foot_rung: int = 4
                               ) -> list[LadderStance]:
     """Stances to start a descent from, best first: feet staggered on two rungs from
-    ``lowest_foot_rung``, hands on the highest rung at most 1.1 m above the lower foot (or one
+    ``lowest_foot_rung``, hands on the highest rung at most HAND_REACH_ABOVE_FOOT_M above the lower foot (or one
     rung lower or higher), then both feet on one rung."""
     lowest = min(lowest_foot_rung, ladder.n_rungs - 3)
     if lowest < 1:
         raise PostureNotFoundError(f"a ladder of {ladder.n_rungs} rungs is too short to start on")
     heights = ladder.rung_heights
-    hand = int(np.searchsorted(heights, heights[lowest - 1] + 1.1, side="right"))
+    hand = int(np.searchsorted(heights, heights[lowest - 1] + HAND_REACH_ABOVE_FOOT_M, side="right"))
     hands = [h for h in (hand, hand - 1, hand + 1) if lowest + 2 <= h <= ladder.n_rungs]
     candidates = [LadderStance(lowest, lowest + 1, h, h) for h in hands]
     candidates += [LadderStance(lowest + 1, lowest, h, h) for h in hands]
@@ -104,11 +106,11 @@ def half_sitting_qpos(model: mujoco.MjModel) -> np.ndarray:
     return model.key("half_sitting").qpos.copy()
 
 
-# Robot segments kept clear of the rungs: (start frame, end frame, end offset in the end
-# frame [m], radius [m]). Segments are tested against each rung's axis in the x-z plane.
+# Robot segments kept clear of the rungs and stringers: (start frame, end frame, end offset in
+# the end frame [m], radius [m]); a segment starts at its start frame's origin.
 LIMB_SEGMENTS = tuple(
     seg
-    for side, leg, arm in (("r", "RLEG", "RARM"), ("l", "LLEG", "LARM"))
+    for leg, arm in (("RLEG", "RARM"), ("LLEG", "LARM"))
     for seg in (
         (f"{leg}_LINK2", f"{leg}_LINK3", (0.0, 0.0, 0.0), 0.055),  # thigh
         (f"{leg}_LINK3", f"{leg}_LINK4", (0.0, 0.0, 0.0), 0.05),  # shin
@@ -116,7 +118,7 @@ LIMB_SEGMENTS = tuple(
         (f"{arm}_LINK0", f"{arm}_LINK3", (0.0, 0.0, 0.0), 0.045),  # upper arm
         (f"{arm}_LINK3", f"{arm}_LINK4", (0.0, 0.0, 0.0), 0.04),  # forearm
     )
-)
+) + (("HEAD_LINK1", "HEAD_LINK1", (0.02, 0.0, 0.12), 0.1),)  # head, from its joint up
 # Torso points kept behind the ladder's climbing face: (frame, offset in frame [m]).
 TORSO_POINTS = tuple(
     ("CHEST_LINK1", (0.10, y, z)) for y in (-0.17, 0.17) for z in (-0.03, 0.27)
@@ -260,7 +262,8 @@ def on_ladder_qpos(model: mujoco.MjModel, ladder: LadderSpec, stance: LadderStan
 
     for iteration in range(MAX_ITERATIONS):
         regularization = 1e-3
-        balance = BALANCE_WEIGHT
+        # Balance shapes the posture first; then a polish meets the contacts exactly.
+        balance = BALANCE_WEIGHT if iteration < POLISH_AFTER_ITERATIONS else 0.03 * BALANCE_WEIGHT
         pin.computeJointJacobians(robot, data, q)
         pin.framesForwardKinematics(robot, data, q)
         errors, jacobians = [], []

@@ -231,8 +231,7 @@ class LadderEnv(gym.Env):
         self._contacts = ContactClassifier(self.model, ladder)
         self._observer = ObservationBuilder(self.model, self.privileged_observation)
         self.observation_structure = self._observer.structure
-        robot_bodies = np.flatnonzero(self._contacts_robot_bodies())
-        self._parameters = ModelParameterWriter(self.model, robot_bodies)
+        self._parameters = ModelParameterWriter(self.model, self._contacts.robot_bodies)
         self._servos = ServoProtection(self.model, self.servo_off_after_s)
         self._servo_qpos = self.model.jnt_qposadr[self.model.actuator_trnid[:, 0]]
         self._jaw_actuators = np.array([self.model.actuator(n).id for n in GRIPPER_JOINTS])
@@ -242,16 +241,6 @@ class LadderEnv(gym.Env):
         self._ladder_vector = ladder.task_vector()
         self._renderer = None
         self._built_ladder = ladder
-
-    def _contacts_robot_bodies(self) -> np.ndarray:
-        waist = self.model.body("waist").id
-        robot = np.zeros(self.model.nbody, dtype=bool)
-        for body in range(self.model.nbody):
-            b = body
-            while b not in (0, waist):
-                b = self.model.body_parentid[b]
-            robot[body] = b == waist
-        return robot
 
     # -- Gymnasium API ------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -384,7 +373,7 @@ class LadderEnv(gym.Env):
         if not self._servos.servo_on.all():
             return "servo_off"
         waist_height = self.data.xpos[self._waist, 2]
-        if (self._contacts.non_limb_touches_floor(self.data) or waist_height < FALL_WAIST_HEIGHT_M
+        if (snapshot.contacts.non_limb_on_floor or waist_height < FALL_WAIST_HEIGHT_M
                 or snapshot.waist_tilt_rad > FALL_TILT_RAD):
             return "fall"
         return "none"

@@ -27,7 +27,7 @@ With ``privileged_observation=True`` these follow (simulator state a real robot 
 | base_linear_velocity | 3 | m/s | waist origin, world frame |
 | base_angular_velocity | 3 | rad/s | waist frame |
 | compliance_angle | 8 | rad | ankle (and wrist) compliance hinges, ANKLE then WRIST_COMPLIANCE_JOINTS order (0 where removed) |
-| contact_level | 4 | - | per limb (right foot, left foot, right hand, left hand): highest part touched: 0 floor, i rung i, n_rungs + 1 landing, -1 another ladder part, -2 nothing |
+| contact_level | 4 | - | per limb (right foot, left foot, right hand, left hand): highest part touched (hands: or grasped): 0 floor, i rung i, n_rungs + 1 landing, -1 another ladder part, -2 nothing |
 
 With sensor noise on (``randomize``), zero-mean Gaussian noise of ``SENSOR_NOISE_STD`` is added to
 the sensed fields, drawn from the environment's ``np_random``.

@@ -874,3 +874,55 @@ def test_to_scaffold_needs_a_landing(ladder):
     # Without a platform the task could never succeed: rejected when made.
     with pytest.raises(ValueError, match=f"{ladder}.*to_scaffold"):
         gym.make("LadderToScaffold-v0", ladder=ladder)
+
+
+def test_registration_through_register_envs():
+    import importlib
+
+    module = importlib.import_module("ladder_env")
+    gym.register_envs(module)
+    for env_id, (kwargs, steps) in ladder_env.ENV_IDS.items():
+        spec = gym.spec(env_id)
+        assert spec.entry_point == ladder_env.ENTRY_POINT
+        assert spec.max_episode_steps == steps
+        assert spec.kwargs == kwargs
+
+
+def test_model_data_and_ladder_are_exposed_like_gymnasium_mujoco_envs():
+    env = gym.make("InclinedLadderClimb-v0")
+    obs, info = env.reset(seed=3)
+    unwrapped = env.unwrapped
+    assert isinstance(unwrapped.model, mujoco.MjModel)
+    assert isinstance(unwrapped.data, mujoco.MjData)
+    assert unwrapped.ladder is info["ladder"]
+    assert unwrapped.ladder.name == "drc_2013" and unwrapped.ladder.angle_deg == 60.0
+    # The compiled scene's rungs are where the spec says.
+    mujoco.mj_forward(unwrapped.model, unwrapped.data)
+    for i in range(1, unwrapped.ladder.n_rungs + 1):
+        np.testing.assert_allclose(unwrapped.data.geom(f"rung_{i}").xpos,
+                                   unwrapped.ladder.rung_center(i), atol=1e-3)
+    env.close()
+
+
+def test_grasp_needs_a_shut_jaw_and_the_bar_in_the_cavity():
+    env = gym.make("LadderDescend-v0")
+    env.reset(seed=0)
+    u = env.unwrapped
+    classifier = u._contacts
+    for hand, jaw in (("right_hand", "RARM_JOINT6"), ("left_hand", "LARM_JOINT6")):
+        # The bar's axis runs through the shut cavity, touching or not.
+        assert classifier.bar_in_cavity(u.data, hand).startswith("rung_")
+        report = classifier.report(u.data)
+        assert report.grasped[hand].startswith("rung_")
+        # An open jaw grasps nothing, even around the bar.
+        qpos = u.data.qpos.copy()
+        u.data.qpos[u.model.jnt_qposadr[u.model.joint(jaw).id]] = 1.2
+        mujoco.mj_forward(u.model, u.data)
+        assert classifier.report(u.data).grasped[hand] == ""
+        u.data.qpos[:] = qpos
+        mujoco.mj_forward(u.model, u.data)
+    # A hand moved 10 cm away from its rung holds nothing.
+    u.data.qpos[0] -= 0.10
+    mujoco.mj_forward(u.model, u.data)
+    assert classifier.bar_in_cavity(u.data, "right_hand") == ""
+    env.close()
