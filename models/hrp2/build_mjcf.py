@@ -76,6 +76,12 @@ class Builder:
                       forcerange=fmt((-figures.effort_nm, figures.effort_nm)))
         self.servo_joints.append(name)
 
+    def servo_link(self, parent, name, pos, inertia: str, figures: S.JointFigures, side="l"):
+        """A body moved by one servo joint."""
+        link = self.body(parent, name, pos, S.LINK_INERTIA[inertia], side)
+        self.servo_joint(link, figures, figures.name, figures.lower_rad, figures.upper_rad)
+        return link
+
     def compliance_joint(self, body, name, axis, stiffness, damping):
         ET.SubElement(body, "joint", name=name, type="hinge", axis=fmt(axis),
                       range=fmt((-S.COMPLIANCE_RANGE_RAD, S.COMPLIANCE_RANGE_RAD)),
@@ -97,17 +103,14 @@ class Builder:
     def leg(self, waist, side: str) -> None:
         prefix, sign = ("LLEG", 1.0) if side == "l" else ("RLEG", -1.0)
         figures = [self.mirrored(f, prefix) for f in S.RIGHT_LEG]
-        names = [f.name for f in figures]
         inertias = ["hip_yaw", "hip_roll", "thigh", "shank", "ankle_pitch", "foot"]
         offsets = [mirror(S.WAIST_TO_HIP, side), (0, 0, 0), (0, 0, 0), S.HIP_TO_KNEE,
                    mirror(S.KNEE_TO_ANKLE, side), (0, 0, 0)]
         parent = waist
         links = []
         for i, (fig, inertia, offset) in enumerate(zip(figures, inertias, offsets)):
-            link = self.body(parent, f"{prefix}_LINK{i}", offset, S.LINK_INERTIA[inertia], side)
-            self.servo_joint(link, fig, names[i], fig.lower_rad, fig.upper_rad)
-            links.append(link)
-            parent = link
+            parent = self.servo_link(parent, f"{prefix}_LINK{i}", offset, inertia, fig, side)
+            links.append(parent)
         hip_roll, thigh, shank, ankle_roll = links[1], links[2], links[3], links[5]
         self.geom(hip_roll, f"{side}_hip", COLOR_JOINT, type="sphere", size=0.065)
         self.geom(thigh, f"{side}_thigh", type="capsule", size=0.055,
@@ -148,10 +151,8 @@ class Builder:
         parent = chest
         links = []
         for i, (fig, inertia, offset) in enumerate(zip(figures, inertias, offsets)):
-            link = self.body(parent, f"{prefix}_LINK{i}", offset, S.LINK_INERTIA[inertia], side)
-            self.servo_joint(link, fig, fig.name, fig.lower_rad, fig.upper_rad)
-            links.append(link)
-            parent = link
+            parent = self.servo_link(parent, f"{prefix}_LINK{i}", offset, inertia, fig, side)
+            links.append(parent)
         self.geom(links[0], f"{side}_shoulder", COLOR_JOINT, type="sphere", size=0.06)
         self.geom(links[2], f"{side}_upper_arm", type="capsule", size=0.045,
                   fromto=(0, 0, -0.05, 0, 0, -0.21))
@@ -230,20 +231,12 @@ class Builder:
         self.geom(waist, "waist", type="box", size=(0.1, 0.12, 0.11), pos=(-0.01, 0, 0.14))
         self.leg(waist, "r")
         self.leg(waist, "l")
-        chest0 = self.body(waist, "CHEST_LINK0", S.WAIST_TO_CHEST, S.LINK_INERTIA["chest0"])
-        self.servo_joint(chest0, S.CHEST[0], S.CHEST[0].name, S.CHEST[0].lower_rad,
-                         S.CHEST[0].upper_rad)
-        chest1 = self.body(chest0, "CHEST_LINK1", (0, 0, 0), S.LINK_INERTIA["chest1"])
-        self.servo_joint(chest1, S.CHEST[1], S.CHEST[1].name, S.CHEST[1].lower_rad,
-                         S.CHEST[1].upper_rad)
+        chest0 = self.servo_link(waist, "CHEST_LINK0", S.WAIST_TO_CHEST, "chest0", S.CHEST[0])
+        chest1 = self.servo_link(chest0, "CHEST_LINK1", (0, 0, 0), "chest1", S.CHEST[1])
         self.geom(chest1, "chest", type="box", size=(0.13, 0.17, 0.15), pos=(-0.03, 0, 0.12))
         self.site(chest1, "imu", S.IMU_IN_CHEST)
-        head0 = self.body(chest1, "HEAD_LINK0", S.CHEST_TO_HEAD, S.LINK_INERTIA["head0"])
-        self.servo_joint(head0, S.HEAD[0], S.HEAD[0].name, S.HEAD[0].lower_rad,
-                         S.HEAD[0].upper_rad)
-        head1 = self.body(head0, "HEAD_LINK1", (0, 0, 0), S.LINK_INERTIA["head1"])
-        self.servo_joint(head1, S.HEAD[1], S.HEAD[1].name, S.HEAD[1].lower_rad,
-                         S.HEAD[1].upper_rad)
+        head0 = self.servo_link(chest1, "HEAD_LINK0", S.CHEST_TO_HEAD, "head0", S.HEAD[0])
+        head1 = self.servo_link(head0, "HEAD_LINK1", (0, 0, 0), "head1", S.HEAD[1])
         head_top = S.HEAD_TOP_ABOVE_HEAD_JOINT_M
         self.geom(head1, "head", type="box", size=(0.1, 0.09, head_top / 2 - 0.02),
                   pos=(0.01, 0, head_top / 2 + 0.02))
