@@ -27,6 +27,9 @@ LIMB_GEOMS = {
 HAND_JAW_JOINTS = {"right_hand": "RARM_JOINT6", "left_hand": "LARM_JOINT6"}
 HAND_BODIES = {"right_hand": "r_hand", "left_hand": "l_hand"}
 JAW_SHUT_TOLERANCE_RAD = 0.15
+# Horizontal distance [m] from the rung-axis plane beyond which a hand can hold no bar (the hand
+# frame is 0.12 m from the cavity; stringers are at most 0.2 m deep).
+FAR_FROM_LADDER_M = 0.5
 
 # Codes of world parts in ``level`` arrays: 0 floor, i for rung_i, n_rungs + 1 for the landing.
 NO_CONTACT = -2
@@ -89,32 +92,35 @@ class ContactClassifier:
         self.jaw_stop = {hand: model.jnt_range[model.joint(joint).id, 0]
                          for hand, joint in HAND_JAW_JOINTS.items()}
         self.hand_body = {hand: model.body(name).id for hand, name in HAND_BODIES.items()}
-        # Bar axes, world frame: (name, point, unit direction).
+        # Bar axes, world frame: a point and a unit direction of each rung and stringer.
         along_stringer = np.array([ladder.cot_angle, 0.0, 1.0]) / np.hypot(ladder.cot_angle, 1.0)
-        self.bars = [(f"{RUNG_PREFIX}{i}", ladder.rung_center(i), np.array([0.0, 1.0, 0.0]))
-                     for i in range(1, ladder.n_rungs + 1)]
-        self.bars += [(name, np.array([ladder.base_distance, side * ladder.stringer_y, 0.0]),
-                       along_stringer)
-                      for name, side in ((LEFT_STRINGER, 1.0), (RIGHT_STRINGER, -1.0))]
+        self.bar_names = [f"{RUNG_PREFIX}{i}" for i in range(1, ladder.n_rungs + 1)]
+        self.bar_names += [LEFT_STRINGER, RIGHT_STRINGER]
+        self.bar_points = np.array(
+            [ladder.rung_center(i) for i in range(1, ladder.n_rungs + 1)]
+            + [[ladder.base_distance, side * ladder.stringer_y, 0.0] for side in (1.0, -1.0)])
+        self.ladder_base_x, self.ladder_cot = ladder.base_distance, ladder.cot_angle
+        self.bar_directions = np.array([[0.0, 1.0, 0.0]] * ladder.n_rungs + [along_stringer] * 2)
 
     def bar_in_cavity(self, data: mujoco.MjData, hand: str) -> str:
         """The bar whose axis runs through the hand's cavity (between palm, walls and the shut
         lip, within the clamp's length), or ""."""
         body = self.hand_body[hand]
-        origin = data.xpos[body]
+        x, _, z = data.xpos[body]
+        if abs(x - (self.ladder_base_x + z * self.ladder_cot)) > FAR_FROM_LADDER_M:
+            return ""  # a quick exit: this hand is nowhere near a bar
         rotation = data.xmat[body].reshape(3, 3)  # hand -> world
-        stop = self.jaw_stop[hand]
-        depth = clamp.CAVITY_BASE_DEPTH + clamp.JAW_LEVER_M * np.sin(stop)
-        for name, point, direction in self.bars:
-            p = rotation.T @ (point - origin)  # a point of the axis, hand frame
-            d = rotation.T @ direction
-            if abs(d[1]) < 0.5:  # the bar must run across the clamp, along its y axis
-                continue
-            on_axis = p - (p[1] / d[1]) * d  # where the axis crosses the hand's y = 0 plane
-            if (abs(on_axis[0]) <= clamp.CAVITY_HALF_WIDTH
-                    and clamp.PALM_FACE_Z - depth <= on_axis[2] <= clamp.PALM_FACE_Z):
-                return name
-        return ""
+        points = (self.bar_points - data.xpos[body]) @ rotation  # (nbars, 3), hand frame
+        directions = self.bar_directions @ rotation  # (nbars, 3), hand frame
+        across = np.abs(directions[:, 1]) >= 0.5  # the bar runs along the clamp's y axis
+        scale = np.where(across, points[:, 1] / np.where(across, directions[:, 1], 1.0), 0.0)
+        crossing = points - scale[:, None] * directions  # where each axis meets y = 0
+        depth = clamp.CAVITY_BASE_DEPTH + clamp.JAW_LEVER_M * np.sin(self.jaw_stop[hand])
+        inside = (across & (np.abs(crossing[:, 0]) <= clamp.CAVITY_HALF_WIDTH)
+                  & (crossing[:, 2] >= clamp.PALM_FACE_Z - depth)
+                  & (crossing[:, 2] <= clamp.PALM_FACE_Z))
+        hits = np.flatnonzero(inside)
+        return self.bar_names[hits[0]] if hits.size else ""
 
     def refresh_jaw_stops(self) -> None:
         """Re-reads the jaw stops (after a gripper preset changed the joint ranges)."""
