@@ -16,6 +16,7 @@ from gymnasium.envs.registration import register
 from ladder_env.actions import ActionMapping
 from ladder_env.ladder_env import CONTROL_PERIOD_S, LadderEnv
 from ladder_env.observation import observation_structure
+from ladder_env.options import EnvOptions
 from ladder_env.randomization import PhysicsParameters, Randomization
 
 ENTRY_POINT = "ladder_env.ladder_env:LadderEnv"
@@ -34,6 +35,7 @@ __all__ = [
     "ActionMapping",
     "CONTROL_PERIOD_S",
     "ENV_IDS",
+    "EnvOptions",
     "LadderEnv",
     "PhysicsParameters",
     "Randomization",

@@ -32,6 +32,7 @@ the reward terms, time [s], and ladder (the episode's LadderSpec).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Any
 
@@ -43,20 +44,18 @@ from gymnasium import spaces
 from ladder_env.actions import ActionMapping, validate_action
 from ladder_env.contacts import LIMBS, ContactClassifier
 from ladder_env.observation import ObservationBuilder
+from ladder_env.options import RENDER_MODES, EnvOptions
 from ladder_env.randomization import (
     ModelParameterWriter,
     PhysicsParameters,
-    Randomization,
     draw_physics_parameters,
-    randomization_from_option,
 )
 from ladder_env.scene import DEFAULT_CAMERA, build_scene
 from ladder_env.servo_protection import ServoProtection
 from ladder_env.tasks import TASKS, Snapshot, Task
 from models.errors import DisplayUnavailableError, InvalidEnvOptionError, InvalidLadderSpecError
-from models.hrp2 import GRIPPER_JOINTS, GripperPreset, gripper_preset
-from models.hrp2 import spec as hrp2_spec
-from models.ladder import PRESET_NAMES, LadderSpec, ladder_preset
+from models.hrp2 import GRIPPER_JOINTS
+from models.ladder import LadderSpec, ladder_preset
 
 CONTROL_PERIOD_S = 0.005  # HRP-2's 200 Hz control loop
 PHYSICS_TIMESTEP_S = 0.001
@@ -70,104 +69,37 @@ UNSTABLE_SPEED = 100.0  # [m/s] or [rad/s]: faster than any real motion of HRP-2
 SETTLE_STEPS_ON_LADDER = 100  # physics steps at reset so an on-ladder start settles in contact
 JAW_SHUT_COMMAND_RAD = -1.0  # normalized command that presses a jaw shut (the range's low end)
 FAILURES = ("none", "fall", "servo_off", "simulation_unstable")
-RENDER_MODES = ("human", "rgb_array", "depth_array")
 
 
 class LadderEnv(gym.Env):
     """HRP-2 climbing a ladder. Use the registered ids (``LadderClimb-v0``, ...).
 
-    Args:
-        task: "climb", "descend", "mount" or "to_scaffold".
-        ladder: a preset name (``models.ladder.PRESET_NAMES``) or a LadderSpec; default: the
-            task's (iso14122 or scaffold).
-        gripper: "hrp2_2014" (the seed paper's weak, loose clamp), "firm", or a GripperPreset.
-        randomize: False, True (every part of ladder_env.Randomization) or a Randomization.
-        target_rung: rung to reach for climbing tasks (default 4, or the landing if any).
-        ankle_stiffness: ankle compliance stiffness [N m/rad] (default 5e3; 400..5e3).
-        ankle_damping: ankle compliance damping [N m s/rad] (default 50; 10..60).
-        wrist_compliance: False makes the wrists rigid.
-        privileged_observation: append simulator state to the observation.
-        servo_off_after_s: servo protection trip time [s] at the torque limit.
-        render_mode: None, "human", "rgb_array" or "depth_array".
-        width, height: image size [px]; camera_name: "side", "front", "back" or "track";
-        camera_id: a camera index (-1: free camera); default_camera_config: free camera
-        settings (azimuth, elevation, distance, lookat); visual_options: MuJoCo mjVIS flags.
+    Keyword arguments: the fields of :class:`ladder_env.options.EnvOptions` (task, ladder,
+    gripper, randomize, target_rung, ankle_stiffness, ankle_damping, wrist_compliance,
+    privileged_observation, servo_off_after_s, render_mode, width, height, camera_name,
+    camera_id, default_camera_config, visual_options). An unknown one, or a bad value, raises
+    InvalidEnvOptionError (a ValueError) naming it and what is allowed.
     """
 
     metadata = {"render_modes": list(RENDER_MODES), "render_fps": int(round(1 / CONTROL_PERIOD_S))}
 
-    def __init__(
-        self,
-        task: str = "climb",
-        ladder: str | LadderSpec | None = None,
-        gripper: str | GripperPreset = "hrp2_2014",
-        randomize: bool | Randomization = False,
-        target_rung: int | None = None,
-        ankle_stiffness: float = hrp2_spec.ANKLE_STIFFNESS_NM_PER_RAD,
-        ankle_damping: float = hrp2_spec.ANKLE_DAMPING_NMS_PER_RAD,
-        wrist_compliance: bool = True,
-        privileged_observation: bool = False,
-        servo_off_after_s: float = 0.5,
-        render_mode: str | None = None,
-        width: int = 640,
-        height: int = 480,
-        camera_name: str | None = None,
-        camera_id: int | None = None,
-        default_camera_config: dict | None = None,
-        visual_options: dict | None = None,
-        **unknown_options: Any,
-    ) -> None:
-        if unknown_options:
-            raise InvalidEnvOptionError(
-                f"unknown option(s) {sorted(unknown_options)}; allowed: "
-                f"{sorted(self._option_names())}")
-        self._init_kwargs = dict(
-            task=task, ladder=ladder, gripper=gripper, randomize=randomize,
-            target_rung=target_rung, ankle_stiffness=ankle_stiffness,
-            ankle_damping=ankle_damping, wrist_compliance=wrist_compliance,
-            privileged_observation=privileged_observation, servo_off_after_s=servo_off_after_s,
-            render_mode=render_mode, width=width, height=height, camera_name=camera_name,
-            camera_id=camera_id, default_camera_config=default_camera_config,
-            visual_options=visual_options)
-        if task not in TASKS:
-            raise InvalidEnvOptionError(f"task={task!r} is not a task; allowed: {sorted(TASKS)}")
-        if target_rung is not None and (not isinstance(target_rung, (int, np.integer))
-                                        or target_rung < 1):
-            raise InvalidEnvOptionError(f"target_rung={target_rung!r} must be None or an int >= 1")
-        self.task: Task = TASKS[task](target_rung)
-        self._ladder_option = self.task.default_ladder if ladder is None else ladder
-        if not isinstance(self._ladder_option, (str, LadderSpec)):
-            raise InvalidEnvOptionError(
-                f"ladder={ladder!r} must be a preset name {PRESET_NAMES} or a LadderSpec")
-        if isinstance(self._ladder_option, str):
-            ladder_preset(self._ladder_option)  # raises InvalidLadderSpecError on bad names
-        self.randomization = randomization_from_option(randomize)
+    def __init__(self, **options: Any) -> None:
+        self.options = EnvOptions.from_kwargs(options)
+        self.render_mode = self.options.render_mode
+        self.task: Task = TASKS[self.options.task](self.options.target_rung)
+        self._ladder_option = (self.task.default_ladder if self.options.ladder is None
+                               else self.options.ladder)
+        self.randomization = self.options.randomization
         self.nominal_parameters = PhysicsParameters(
-            gripper=gripper_preset(gripper), ankle_stiffness_nm_per_rad=ankle_stiffness,
-            ankle_damping_nms_per_rad=ankle_damping)
-        if not isinstance(wrist_compliance, (bool, np.bool_)):
-            raise InvalidEnvOptionError(f"wrist_compliance={wrist_compliance!r} must be a bool")
-        self.wrist_compliance = bool(wrist_compliance)
-        if not (isinstance(servo_off_after_s, (int, float)) and 0 < servo_off_after_s <= 60):
-            raise InvalidEnvOptionError(
-                f"servo_off_after_s={servo_off_after_s!r} s must be in (0, 60] s")
-        self.servo_off_after_s = float(servo_off_after_s)
-        if render_mode is not None and render_mode not in RENDER_MODES:
-            raise InvalidEnvOptionError(
-                f"render_mode={render_mode!r}; allowed: None or one of {RENDER_MODES}")
-        self.render_mode = render_mode
-        self._render_options = dict(width=width, height=height, camera_id=camera_id,
-                                    camera_name=camera_name, default_cam_config=default_camera_config,
-                                    visual_options=visual_options)
-        if camera_id is None and camera_name is None and default_camera_config is None:
-            self._render_options["camera_name"] = DEFAULT_CAMERA
-        self.privileged_observation = bool(privileged_observation)
+            gripper=self.options.gripper_preset,
+            ankle_stiffness_nm_per_rad=self.options.ankle_stiffness,
+            ankle_damping_nms_per_rad=self.options.ankle_damping)
         self.frame_skip = int(round(CONTROL_PERIOD_S / PHYSICS_TIMESTEP_S))
 
         # The nominal ladder's scene fixes the spaces; a randomized ladder rebuilds the scene.
         self.ladder = self._nominal_ladder()
         self._build(self.ladder)
-        self._check_render_options()
+        self._check_cameras()
         self.action_space = spaces.Box(-1.0, 1.0, (self.model.nu,), dtype=np.float32)
         size = self._observer.size
         self.observation_space = spaces.Box(-np.inf, np.inf, (size,), dtype=np.float64)
@@ -179,27 +111,11 @@ class LadderEnv(gym.Env):
         return self.model.opt.timestep * self.frame_skip
 
     # -- construction -------------------------------------------------------------------------
-    @staticmethod
-    def _option_names() -> set[str]:
-        import inspect
-
-        return {name for name, p in inspect.signature(LadderEnv.__init__).parameters.items()
-                if p.kind is p.POSITIONAL_OR_KEYWORD and name != "self"}
-
-    def _check_render_options(self) -> None:
-        """Rejects image sizes and cameras the renderer would silently misuse (an unknown camera
-        name renders the free camera; a camera index out of range is a fatal MuJoCo error)."""
-        options = self._render_options
-        for name in ("width", "height"):
-            value = options[name]
-            if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) \
-                    or value < 1:
-                raise InvalidEnvOptionError(f"{name}={value!r} must be an int >= 1 [px]")
+    def _check_cameras(self) -> None:
+        """Rejects cameras the renderer would silently misuse (an unknown name renders the free
+        camera; an index out of range is a fatal MuJoCo error)."""
         cameras = [self.model.camera(i).name for i in range(self.model.ncam)]
-        camera_name, camera_id = options["camera_name"], options["camera_id"]
-        if camera_name is not None and camera_id is not None:
-            raise InvalidEnvOptionError(
-                f"camera_name={camera_name!r} and camera_id={camera_id!r}: give one at most")
+        camera_name, camera_id = self.options.camera_name, self.options.camera_id
         if camera_name is not None and camera_name not in cameras:
             raise InvalidEnvOptionError(
                 f"camera_name={camera_name!r} is not a camera; allowed: {cameras}")
@@ -224,15 +140,15 @@ class LadderEnv(gym.Env):
         if self.task.target_level(ladder) < 0:
             raise InvalidLadderSpecError(
                 f"ladder {ladder.name!r} has no target level for task {self.task.name!r}")
-        self.model = build_scene(ladder, wrist_compliance=self.wrist_compliance)
+        self.model = build_scene(ladder, wrist_compliance=self.options.wrist_compliance)
         self.model.opt.timestep = PHYSICS_TIMESTEP_S
         self.data = mujoco.MjData(self.model)
         self.action_mapping = ActionMapping(self.model.actuator_ctrlrange)
         self._contacts = ContactClassifier(self.model, ladder)
-        self._observer = ObservationBuilder(self.model, self.privileged_observation)
+        self._observer = ObservationBuilder(self.model, self.options.privileged_observation)
         self.observation_structure = self._observer.structure
         self._parameters = ModelParameterWriter(self.model, self._contacts.robot_bodies)
-        self._servos = ServoProtection(self.model, self.servo_off_after_s)
+        self._servos = ServoProtection(self.model, self.options.servo_off_after_s)
         self._servo_qpos = self.model.jnt_qposadr[self.model.actuator_trnid[:, 0]]
         self._jaw_actuators = np.array([self.model.actuator(n).id for n in GRIPPER_JOINTS])
         self._sole_sites = [self.model.site(n).id for n in ("r_sole", "l_sole")]
@@ -262,7 +178,8 @@ class LadderEnv(gym.Env):
 
         mujoco.mj_resetData(self.model, self.data)
         jaw_stop = params.gripper.jaw_stop_rad
-        qpos = self.task.initial_qpos(self.model, ladder, wrist_compliance=self.wrist_compliance,
+        qpos = self.task.initial_qpos(self.model, ladder,
+                                      wrist_compliance=self.options.wrist_compliance,
                                       jaw_stop_rad=jaw_stop)
         noise = self.randomization.initial_posture_noise_rad if self.randomization else None
         if noise:
@@ -412,11 +329,17 @@ class LadderEnv(gym.Env):
             if self.render_mode == "human":
                 _require_display()
             # The offscreen framebuffer must hold the image (else the excess stays black).
+            o = self.options
             visual = self.model.vis.global_
-            visual.offwidth = max(visual.offwidth, self._render_options["width"])
-            visual.offheight = max(visual.offheight, self._render_options["height"])
-            options = dict(self._render_options)
-            self._renderer = MujocoRenderer(self.model, self.data, **options)
+            visual.offwidth = max(visual.offwidth, o.width)
+            visual.offheight = max(visual.offheight, o.height)
+            camera_name = o.camera_name
+            if camera_name is None and o.camera_id is None and o.default_camera_config is None:
+                camera_name = DEFAULT_CAMERA
+            self._renderer = MujocoRenderer(
+                self.model, self.data, default_cam_config=o.default_camera_config,
+                width=o.width, height=o.height, camera_id=o.camera_id, camera_name=camera_name,
+                visual_options=o.visual_options)
         return self._renderer.render(self.render_mode)
 
     def close(self) -> None:
@@ -426,7 +349,7 @@ class LadderEnv(gym.Env):
 
     # -- pickling: rebuild from the options, then restore the episode's state -------------------
     def __getstate__(self):
-        state = {"init_kwargs": self._init_kwargs,
+        state = {"options": self.options,
                  "np_random_state": self.np_random.bit_generator.state if self._np_random
                  else None}
         if self._episode_ready or getattr(self, "_step_count", 0):
@@ -443,7 +366,8 @@ class LadderEnv(gym.Env):
         return state
 
     def __setstate__(self, state):
-        self.__init__(**state["init_kwargs"])
+        options = state["options"]  # not dataclasses.asdict: it would turn a LadderSpec to a dict
+        self.__init__(**{f.name: getattr(options, f.name) for f in dataclasses.fields(options)})
         if state["np_random_state"] is not None:
             self.np_random.bit_generator.state = state["np_random_state"]
         if "physics" not in state:

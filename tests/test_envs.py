@@ -926,3 +926,21 @@ def test_grasp_needs_a_shut_jaw_and_the_bar_in_the_cavity():
     mujoco.mj_forward(u.model, u.data)
     assert classifier.bar_in_cavity(u.data, "right_hand") == ""
     env.close()
+
+
+def test_pickling_keeps_object_options():
+    from ladder_env.randomization import Randomization
+    from models.hrp2 import GRIPPER_PRESETS
+    from models.ladder import LadderSpec
+
+    spec = LadderSpec(pitch=0.28, clear_width=0.5, name="custom_pickle")
+    env = gym.make("LadderClimb-v0", ladder=spec, gripper=GRIPPER_PRESETS["firm"],
+                   randomize=Randomization(ladder=False, sensor_noise=False))
+    env.reset(seed=1)
+    copy = pickle.loads(pickle.dumps(env))
+    assert copy.unwrapped.options == env.unwrapped.options
+    assert copy.unwrapped.ladder == spec
+    action = env.unwrapped.action_mapping.to_action(env.unwrapped.data.ctrl.copy())
+    for _ in range(10):
+        a, b = env.step(action), copy.step(action)
+        assert np.array_equal(a[0], b[0]) and a[1] == b[1]
