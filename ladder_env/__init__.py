@@ -11,13 +11,28 @@
 | InclinedLadderClimb-v0 | climb the DRC 2013 60 deg ladder to its landing | drc_2013 | 24000 (120 s) |
 """
 
+import importlib
+
 from gymnasium.envs.registration import register
 
-from ladder_env.actions import ActionMapping
-from ladder_env.ladder_env import CONTROL_PERIOD_S, LadderEnv
-from ladder_env.observation import observation_structure
-from ladder_env.options import EnvOptions
-from ladder_env.randomization import PhysicsParameters, Randomization
+# Registration needs only the entry point's name: the simulator is imported when an environment
+# is made, so the mujoco-free modules (actions, observation_layout) serve the expert too.
+_LAZY_EXPORTS = {
+    "ActionMapping": "ladder_env.actions",
+    "CONTROL_PERIOD_S": "ladder_env.ladder_env",
+    "EnvOptions": "ladder_env.options",
+    "LadderEnv": "ladder_env.ladder_env",
+    "PhysicsParameters": "ladder_env.randomization",
+    "Randomization": "ladder_env.randomization",
+    "observation_structure": "ladder_env.observation_layout",
+}
+
+
+def __getattr__(name: str):
+    if name in _LAZY_EXPORTS:
+        return getattr(importlib.import_module(_LAZY_EXPORTS[name]), name)
+    raise AttributeError(f"module 'ladder_env' has no attribute {name!r}")
+
 
 ENTRY_POINT = "ladder_env.ladder_env:LadderEnv"
 ENV_IDS = {

@@ -41,7 +41,7 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
-from ladder_env.actions import ActionMapping, validate_action
+from ladder_env.actions import ActionMapping
 from ladder_env.contacts import LIMBS, ContactClassifier
 from ladder_env.observation import ObservationBuilder
 from ladder_env.options import RENDER_MODES, EnvOptions
