@@ -25,3 +25,11 @@ class InvalidActionError(LadderClimbError, ValueError):
 
 class DisplayUnavailableError(LadderClimbError, RuntimeError):
     """render_mode="human" without a display (GLFW cannot open a window)."""
+
+
+class InvalidObservationError(LadderClimbError, ValueError):
+    """An observation of the wrong size, or with NaN or infinite sensor values."""
+
+
+class ControllerError(LadderClimbError):
+    """A whole-body controller misused: an unknown frame or task, a task of the wrong size."""

@@ -19,6 +19,7 @@ from models.hrp2.model_files import (
     SOLE_SITES,
     WRIST_COMPLIANCE_JOINTS,
     mjcf_path,
+    servo_command_ranges,
     velocity_limits,
 )
 from models.hrp2.pinocchio_loader import pinocchio_model
@@ -37,5 +38,6 @@ __all__ = [
     "gripper_preset",
     "mjcf_path",
     "pinocchio_model",
+    "servo_command_ranges",
     "velocity_limits",
 ]

@@ -51,3 +51,11 @@ WRIST_COMPLIANCE_JOINTS = (
 FORCE_SENSOR_SITES = ("r_ankle_ft", "l_ankle_ft", "r_wrist_ft", "l_wrist_ft")
 SOLE_SITES = ("r_sole", "l_sole")
 GRIPPER_SITES = ("r_gripper", "l_gripper")
+
+
+def servo_command_ranges() -> "np.ndarray":
+    """(30, 2) command range [rad] of each servo, SERVO_JOINTS order (the MJCF's ctrlrange)."""
+    import numpy as np
+
+    return np.array([[float(v) for v in a.get("ctrlrange").split()]
+                     for a in _tree().find("actuator").iter("position")])

@@ -1,0 +1,26 @@
+"""A constraint of the whole-body QP: rows ``lower <= A x <= upper`` over x = [qdd, lambda].
+
+Rows with lower == upper are equalities. ``A`` is (m, nv + n_lambda); a constraint that only
+concerns qdd pads zeros for lambda.
+"""
+
+from __future__ import annotations
+
+import abc
+from typing import NamedTuple
+
+import numpy as np
+
+
+class LinearRows(NamedTuple):
+    A: np.ndarray  # (m, n_x)
+    lower: np.ndarray  # (m,)
+    upper: np.ndarray  # (m,)
+
+
+class Constraint(abc.ABC):
+    """Base class: a constraint gives its rows for the current model state and contacts."""
+
+    @abc.abstractmethod
+    def compute_rows(self, context) -> LinearRows:
+        """``context`` is the QP's ``QPContext`` (robot, contacts, their lambda offsets, dt)."""

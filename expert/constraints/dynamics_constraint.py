@@ -1,0 +1,34 @@
+"""Equation of motion with torque bounds (seed paper, III-A, constraint 1):
+
+    tau_min <= M qdd + N - sum_points J_p^T G_p lambda_p <= tau_max   (actuated joints)
+               M qdd + N - sum_points J_p^T G_p lambda_p  = 0         (free flyer)
+    lambda >= 0 (the QP's bounds)
+
+so the contact forces stay in their linearized friction cones.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from expert.constraints.constraint import Constraint, LinearRows
+
+
+class DynamicsConstraint(Constraint):
+    """Args: torque_limit: (nv - 6,) torque bounds [N m] of the actuated joints (symmetric)."""
+
+    def __init__(self, torque_limit: np.ndarray) -> None:
+        self.torque_limit = np.asarray(torque_limit, dtype=float)
+
+    def compute_rows(self, context) -> LinearRows:
+        robot = context.robot
+        nv = robot.nv
+        A = np.zeros((nv, context.n_x))
+        A[:, :nv] = robot.data.M
+        A[:, nv:] = -context.contact_force_jacobian_transpose()  # (nv, n_lambda)
+        bias = robot.data.nle
+        lower = -bias.copy()
+        upper = -bias.copy()
+        lower[6:] -= self.torque_limit
+        upper[6:] += self.torque_limit
+        return LinearRows(A, lower, upper)

@@ -1,0 +1,120 @@
+"""Contacts of the whole-body QP: where a robot frame touches the world, and its friction cone.
+
+A contact holds a robot frame still (the no-motion constraint, with a selection of free axes)
+and lets the world push on a few points of it. The force on each point lies in a linearized
+friction cone: f = G lambda with lambda >= 0, G's columns the cone's edges (seed paper, III-A).
+
+Contact kinds (``CONTACT_KINDS``): a sole on the floor or on the landing (the sole's four
+corners, normal: the sole's z axis); a sole on a rung (two points across the rung, under the
+foot); a clamp on a rung or on a stringer (the bar pressed on the palm, the walls and the lip:
+two points per face along the bar, each face's normal pointing into the cavity).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from models.errors import ControllerError
+from models.hrp2 import gripper as clamp
+from models.hrp2 import spec as hrp2_spec
+
+CONTACT_KINDS = ("sole_on_plane", "sole_on_rung", "clamp_on_bar")
+SOLE_THICKNESS_BELOW_SITE_M = 0.0  # the sole sites are on the sole's surface
+
+
+@dataclass
+class Contact:
+    """One contact.
+
+    Attributes:
+        name: a unique name (e.g. "right_foot").
+        frame: the robot frame in contact (a site of the MJCF: r_sole, l_gripper, ...).
+        kind: one of CONTACT_KINDS.
+        points: (k, 3) contact points [m] in the frame.
+        normals: (k, 3) unit normals [-] in the frame, pointing from the world into the robot.
+        friction: the friction coefficient mu [-].
+        n_edges: edges of each point's linearized cone.
+        free_axes: axes of the frame's 6D velocity (vx, vy, vz, wx, wy, wz, LOCAL frame) the
+            no-motion constraint leaves free (the selection matrix S of the paper's eq. 2).
+    """
+
+    name: str
+    frame: str
+    kind: str
+    points: np.ndarray
+    normals: np.ndarray
+    friction: float
+    n_edges: int = 4
+    free_axes: tuple[int, ...] = field(default_factory=tuple)
+
+    def __post_init__(self) -> None:
+        if self.kind not in CONTACT_KINDS:
+            raise ControllerError(f"contact kind {self.kind!r}; allowed: {CONTACT_KINDS}")
+        self.points = np.asarray(self.points, dtype=float).reshape(-1, 3)
+        self.normals = np.asarray(self.normals, dtype=float).reshape(-1, 3)
+        if self.points.shape != self.normals.shape:
+            raise ControllerError(f"contact {self.name}: one normal per point, got "
+                                  f"{self.points.shape} and {self.normals.shape}")
+        if not (0 < self.friction <= 3):
+            raise ControllerError(f"contact {self.name}: friction {self.friction} not in (0, 3]")
+        self.normals /= np.linalg.norm(self.normals, axis=1, keepdims=True)
+
+    @property
+    def n_lambda(self) -> int:
+        return self.points.shape[0] * self.n_edges
+
+    def cone_edges(self, rotation_frame_to_world: np.ndarray) -> np.ndarray:
+        """(k, n_edges, 3) unit edges of each point's cone [-], world frame."""
+        edges = np.empty((self.points.shape[0], self.n_edges, 3))
+        angles = 2 * np.pi * np.arange(self.n_edges) / self.n_edges
+        for i, normal_local in enumerate(self.normals):
+            normal = rotation_frame_to_world @ normal_local
+            tangent = np.cross(normal, [1.0, 0.0, 0.0])
+            if np.linalg.norm(tangent) < 1e-6:
+                tangent = np.cross(normal, [0.0, 1.0, 0.0])
+            tangent /= np.linalg.norm(tangent)
+            bitangent = np.cross(normal, tangent)
+            for j, angle in enumerate(angles):
+                edge = normal + self.friction * (np.cos(angle) * tangent
+                                                 + np.sin(angle) * bitangent)
+                edges[i, j] = edge / np.linalg.norm(edge)
+        return edges
+
+
+def sole_on_plane(name: str, side: str, friction: float) -> Contact:
+    """A sole flat on the floor or the landing: its four corners, normal along the sole's z."""
+    front, rear = hrp2_spec.SOLE_FRONT_M, hrp2_spec.SOLE_REAR_M
+    half_width = hrp2_spec.SOLE_HALF_WIDTH_M
+    corners = [(front, half_width, 0.0), (front, -half_width, 0.0),
+               (-rear, half_width, 0.0), (-rear, -half_width, 0.0)]
+    return Contact(name, f"{side}_sole", "sole_on_plane", corners, [(0, 0, 1)] * 4, friction)
+
+
+def sole_on_rung(name: str, side: str, friction: float, rung_ahead_of_ankle_m: float,
+                 rung_half_length_m: float) -> Contact:
+    """A sole on a rung: two points along the rung under the sole, normal along the sole's z."""
+    half = min(hrp2_spec.SOLE_HALF_WIDTH_M, rung_half_length_m)
+    points = [(rung_ahead_of_ankle_m, half, 0.0), (rung_ahead_of_ankle_m, -half, 0.0)]
+    return Contact(name, f"{side}_sole", "sole_on_rung", points, [(0, 0, 1)] * 2, friction)
+
+
+def clamp_on_bar(name: str, side: str, friction: float) -> Contact:
+    """A shut clamp around a bar along the clamp frame's y axis: the bar may press on the palm
+    (normal -z, towards the fingertips), either wall (normals -x / +x) or the lip (normal +z), at
+    two points along the bar each."""
+    y = clamp.HAND_HALF_LENGTH_Y * 0.8
+    half_depth = clamp.CAVITY_BASE_DEPTH / 2
+    faces = [((0.0, 0.0, half_depth), (0.0, 0.0, -1.0)),  # palm, pushing the bar away
+             ((clamp.CAVITY_HALF_WIDTH, 0.0, 0.0), (-1.0, 0.0, 0.0)),  # front wall
+             ((-clamp.CAVITY_HALF_WIDTH, 0.0, 0.0), (1.0, 0.0, 0.0)),  # back wall
+             ((0.0, 0.0, -half_depth), (0.0, 0.0, 1.0))]  # the lip
+    points, normals = [], []
+    for (x, _, z), normal in faces:
+        for sign in (1.0, -1.0):
+            points.append((x, sign * y, z))
+            normals.append(normal)
+    # Normals point from the world (the bar) into the robot: opposite to the face's push on it.
+    return Contact(name, f"{side}_gripper", "clamp_on_bar", points,
+                   -np.asarray(normals), friction)

@@ -1,0 +1,151 @@
+"""The closed-loop whole-body controller: observation in, servo targets out, every 5 ms.
+
+At each tick: check the observation, update the model at the controller's configuration,
+solve the QP (tasks, contacts, constraints), integrate the accelerations into the model's
+configuration, and send its joint angles as the stiff servos' targets, as on HRP-2 (seed paper,
+III-A). A QP that fails never raises here: the controller damps the model's motion for that tick
+(a damped posture hold), counts it in ``diagnostics`` and goes on with the QP at the next tick.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from expert.constraints import ContactConstraint, DynamicsConstraint, JointLimitConstraint
+from expert.contacts import Contact
+from expert.robot_model import RobotModel
+from expert.tasks import Task
+from expert.whole_body_qp import QPSolution, QPStatus, WholeBodyQP
+from ladder_env.actions import ActionMapping
+from ladder_env.observation_layout import observation_structure
+from models.errors import InvalidObservationError
+from models.hrp2 import servo_command_ranges
+
+CONTROL_PERIOD_S = 0.005
+FALLBACK_DAMPING = 0.2  # fraction of the model's velocity removed per tick when the QP fails
+JAW_OPEN_RAD = 1.6
+
+
+@dataclass
+class Diagnostics:
+    """What the last tick did."""
+
+    status: QPStatus = QPStatus.SOLVED
+    fallbacks: int = 0  # ticks on the fallback since reset
+    solve_time_s: float = 0.0
+    qp_iterations: int = 0
+    solution: QPSolution | None = None
+    history: list = field(default_factory=list)
+
+
+class Controller:
+    """The whole-body QP controller.
+
+    Args:
+        dt: control period [s] (the environment's step).
+    """
+
+    def __init__(self, dt: float = CONTROL_PERIOD_S) -> None:
+        self.dt = dt
+        self.robot = RobotModel.load()
+        self.qp = WholeBodyQP(self.robot, dt)
+        torque_limit = self.robot.model.effortLimit[6:]
+        self.qp.constraints = [DynamicsConstraint(torque_limit), ContactConstraint(),
+                               JointLimitConstraint()]
+        self.action_mapping = ActionMapping(servo_command_ranges())
+        self.structure = observation_structure(privileged=False)
+        self.observation_size = self.structure["ladder"].stop
+        self.q = None  # the controller's model configuration (nq,)
+        self.v = np.zeros(self.robot.nv)
+        self.jaw_targets = np.full(2, JAW_OPEN_RAD)
+        self.diagnostics = Diagnostics()
+
+    # -- set-up -------------------------------------------------------------------------------
+    def add_task(self, name: str, task: Task) -> None:
+        self.qp.add_task(name, task)
+
+    def remove_task(self, name: str) -> None:
+        self.qp.remove_task(name)
+
+    def add_contact(self, contact: Contact) -> None:
+        self.qp.add_contact(contact)
+
+    def remove_contact(self, name: str) -> None:
+        self.qp.remove_contact(name)
+
+    def set_gripper(self, hand: str, shut: bool) -> None:
+        """Shut (press with the full grip torque) or open the clamp of "right" or "left"."""
+        index = {"right": 0, "left": 1}[hand]
+        low = self.action_mapping.center - self.action_mapping.half_range
+        servo = self.robot.gripper_servos[index]
+        self.jaw_targets[index] = low[servo] if shut else JAW_OPEN_RAD
+
+    def reset_standing(self, observation: np.ndarray) -> None:
+        """Starts the model from the sensed joint angles, standing on the floor: the waist above
+        the origin (the environments' start), attitude from the IMU, soles on z = 0."""
+        sensed = self.parse(observation)
+        q = pin.neutral(self.robot.model)
+        q[self.robot.body_joint_q] = sensed["joint_position"][self.robot.servo_of_body_joint]
+        jaws = sensed["joint_position"][self.robot.gripper_servos]
+        self.jaw_targets = jaws.copy()
+        # Attitude: the IMU's, carried from the chest to the waist by the kinematics.
+        model, data = self.robot.model, self.robot.data
+        pin.framesForwardKinematics(model, data, q)
+        imu = data.oMf[self.robot.frame_id("imu")]
+        w, x, y, z = sensed["imu_orientation"]
+        world_imu = pin.Quaternion(w, x, y, z).normalized().toRotationMatrix()
+        world_waist = world_imu @ imu.rotation.T
+        q[3:7] = pin.Quaternion(world_waist).coeffs()
+        pin.framesForwardKinematics(model, data, q)
+        soles = [data.oMf[self.robot.frame_id(s)].translation for s in ("r_sole", "l_sole")]
+        q[2] -= np.mean([p[2] for p in soles])
+        self.q = q
+        self.v = np.zeros(self.robot.nv)
+        self.robot.update(self.q, self.v)
+        self.diagnostics = Diagnostics()
+
+    # -- the loop -----------------------------------------------------------------------------
+    def parse(self, observation) -> dict[str, np.ndarray]:
+        """The observation's sensed fields by name; raises InvalidObservationError if malformed."""
+        obs = np.asarray(observation, dtype=np.float64)
+        if obs.ndim != 1 or obs.size < self.observation_size:
+            raise InvalidObservationError(
+                f"observation must be a vector of at least {self.observation_size} values "
+                f"(the sensed and task fields), got shape {obs.shape}")
+        fields = {name: obs[s] for name, s in self.structure.items()}
+        bad = [name for name, values in fields.items() if not np.all(np.isfinite(values))]
+        if bad:
+            raise InvalidObservationError(f"observation fields {bad} hold NaN or infinite values")
+        return fields
+
+    def step(self, observation) -> np.ndarray:
+        """One control tick: the normalized action (30,) float32 for the environment."""
+        self.parse(observation)  # the sensors are checked before anything reaches the servos
+        if self.q is None:
+            self.reset_standing(observation)
+        start = time.perf_counter()
+        self.robot.update(self.q, self.v)
+        solution = self.qp.solve()
+        elapsed = time.perf_counter() - start
+        if solution.status is QPStatus.SOLVED:
+            qdd = solution.qdd
+        else:
+            qdd = -FALLBACK_DAMPING * self.v / self.dt
+            self.diagnostics.fallbacks += 1
+        self.diagnostics.status = solution.status
+        self.diagnostics.solve_time_s = elapsed
+        self.diagnostics.qp_iterations = solution.iterations
+        self.diagnostics.solution = solution
+        self.v = self.v + qdd * self.dt
+        self.q = pin.integrate(self.robot.model, self.q, self.v * self.dt)
+        return self.action()
+
+    def action(self) -> np.ndarray:
+        targets = np.empty(self.action_mapping.size)
+        targets[self.robot.servo_of_body_joint] = self.q[self.robot.body_joint_q]
+        targets[self.robot.gripper_servos] = self.jaw_targets
+        return self.action_mapping.to_action(targets)

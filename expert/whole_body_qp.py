@@ -1,0 +1,180 @@
+"""The multi-objective whole-body QP (seed paper, III-A), solved with proxsuite.
+
+Variables x = [qdd (nv), lambda (n_lambda)]: joint accelerations, free flyer included, and the
+weights of every contact point's friction-cone edges (forces f = G lambda). The objective sums
+the tasks' objectives and ``lambda_weight`` ||lambda||^2; the constraints stack their rows. A
+new term is a new Task or Constraint subclass: this module only sums and stacks (as mink does).
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+import proxsuite
+
+from expert.constraints import Constraint
+from expert.contacts import Contact
+from expert.robot_model import RobotModel
+from expert.tasks import Task
+from models.errors import ControllerError
+
+INFINITY = 1e20
+
+
+@dataclass
+class QPContext:
+    """What constraints read: the model (updated), the contacts, the control period [s]."""
+
+    robot: RobotModel
+    contacts: list[Contact]
+    dt: float
+    lambda_offsets: dict[str, int] = field(default_factory=dict)
+    _force_map: np.ndarray | None = None  # (nv, n_lambda): sum_p J_p^T G_p
+
+    @property
+    def n_lambda(self) -> int:
+        return sum(c.n_lambda for c in self.contacts)
+
+    @property
+    def n_x(self) -> int:
+        return self.robot.nv + self.n_lambda
+
+    def contact_force_jacobian_transpose(self) -> np.ndarray:
+        """(nv, n_lambda): the generalized force of unit cone-edge weights."""
+        if self._force_map is None:
+            robot = self.robot
+            columns = []
+            for contact in self.contacts:
+                frame = robot.frame_id(contact.frame)
+                placement = robot.data.oMf[frame]
+                jacobian = pin.getFrameJacobian(robot.model, robot.data, frame,
+                                                pin.LOCAL_WORLD_ALIGNED)
+                edges = contact.cone_edges(placement.rotation)  # (k, n_edges, 3)
+                for point, point_edges in zip(contact.points, edges):
+                    offset = placement.rotation @ point
+                    point_jacobian = jacobian[:3] - pin.skew(offset) @ jacobian[3:]  # (3, nv)
+                    columns.append(point_jacobian.T @ point_edges.T)  # (nv, n_edges)
+            self._force_map = (np.hstack(columns) if columns
+                               else np.zeros((self.robot.nv, 0)))
+        return self._force_map
+
+    def point_forces(self, lam: np.ndarray) -> dict[str, np.ndarray]:
+        """Each contact's point forces (k, 3) [N], world frame, exerted on the robot."""
+        forces, start = {}, 0
+        for contact in self.contacts:
+            placement = self.robot.data.oMf[self.robot.frame_id(contact.frame)]
+            edges = contact.cone_edges(placement.rotation)  # (k, n_edges, 3)
+            weights = lam[start:start + contact.n_lambda].reshape(edges.shape[:2])
+            forces[contact.name] = np.einsum("ke,ked->kd", weights, edges)
+            start += contact.n_lambda
+        return forces
+
+
+class QPStatus(enum.Enum):
+    SOLVED = "solved"
+    FAILED = "failed"  # not solved (infeasible, or out of iterations): the caller falls back
+
+
+@dataclass
+class QPSolution:
+    status: QPStatus
+    qdd: np.ndarray  # (nv,) [rad/s^2, m/s^2]
+    lam: np.ndarray  # (n_lambda,)
+    torque: np.ndarray  # (nv - 6,) [N m] the actuated joints' torques of the solution
+    point_forces: dict[str, np.ndarray]  # contact name -> (k, 3) [N], world
+    iterations: int
+
+
+class WholeBodyQP:
+    """Tasks, constraints and contacts, changed at run time, solved at every control tick.
+
+    Args:
+        robot: the controller's model.
+        dt: control period [s].
+        lambda_weight: weight of ||lambda||^2 (keeps the Hessian positive definite).
+        acceleration_weight: weight of ||qdd||^2, for the same reason.
+    """
+
+    def __init__(self, robot: RobotModel, dt: float, lambda_weight: float = 1e-6,
+                 acceleration_weight: float = 1e-6) -> None:
+        self.robot = robot
+        self.dt = dt
+        self.lambda_weight = lambda_weight
+        self.acceleration_weight = acceleration_weight
+        self.tasks: dict[str, Task] = {}
+        self.constraints: list[Constraint] = []
+        self.contacts: dict[str, Contact] = {}
+        self._solver = None
+        self._dims = None
+
+    # -- run-time changes ---------------------------------------------------------------------
+    def add_task(self, name: str, task: Task) -> None:
+        self.tasks[name] = task
+
+    def remove_task(self, name: str) -> None:
+        self._pop(self.tasks, name, "task")
+
+    def add_contact(self, contact: Contact) -> None:
+        self.contacts[contact.name] = contact
+
+    def remove_contact(self, name: str) -> None:
+        self._pop(self.contacts, name, "contact")
+
+    @staticmethod
+    def _pop(table: dict, name: str, kind: str):
+        try:
+            return table.pop(name)
+        except KeyError:
+            raise ControllerError(f"no {kind} named {name!r}; {kind}s: {sorted(table)}") from None
+
+    # -- solving ------------------------------------------------------------------------------
+    def solve(self) -> QPSolution:
+        """Solves the QP at the model's last update(); never raises on a failed solve."""
+        robot = self.robot
+        context = QPContext(robot, list(self.contacts.values()), self.dt)
+        nv, n_x = robot.nv, context.n_x
+        H = np.zeros((n_x, n_x))
+        g = np.zeros(n_x)
+        for task in self.tasks.values():
+            objective = task.compute_qp_objective(robot, robot.v)
+            H[:nv, :nv] += objective.H
+            g[:nv] += objective.c
+        H[np.arange(nv), np.arange(nv)] += self.acceleration_weight
+        H[np.arange(nv, n_x), np.arange(nv, n_x)] += self.lambda_weight
+        rows = [c.compute_rows(context) for c in self.constraints]
+        A_all = np.vstack([r.A for r in rows]) if rows else np.zeros((0, n_x))
+        lower = np.concatenate([r.lower for r in rows]) if rows else np.zeros(0)
+        upper = np.concatenate([r.upper for r in rows]) if rows else np.zeros(0)
+        equal = lower == upper
+        A, b = A_all[equal], lower[equal]
+        C, l, u = A_all[~equal], lower[~equal], upper[~equal]
+        l_box = np.concatenate([np.full(nv, -INFINITY), np.zeros(n_x - nv)])
+        u_box = np.full(n_x, INFINITY)
+
+        dims = (n_x, A.shape[0], C.shape[0])
+        if dims != self._dims:
+            self._solver = proxsuite.proxqp.dense.QP(n_x, A.shape[0], C.shape[0], True)
+            self._solver.settings.eps_abs = 1e-6
+            self._solver.settings.max_iter = 200
+            self._solver.settings.verbose = False
+            self._solver.init(H, g, A, b, C, l, u, l_box, u_box)
+            self._dims = dims
+        else:
+            self._solver.settings.initial_guess = (
+                proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT)
+            self._solver.update(H, g, A, b, C, l, u, l_box, u_box)
+        self._solver.solve()
+        results = self._solver.results
+        solved = results.info.status == proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
+        x = np.asarray(results.x)
+        if not solved or not np.all(np.isfinite(x)):
+            return QPSolution(QPStatus.FAILED, np.zeros(nv), np.zeros(n_x - nv),
+                              np.zeros(nv - 6), {}, int(results.info.iter))
+        qdd, lam = x[:nv], x[nv:]
+        generalized = (robot.data.M @ qdd + robot.data.nle
+                       - context.contact_force_jacobian_transpose() @ lam)
+        return QPSolution(QPStatus.SOLVED, qdd, lam, generalized[6:],
+                          context.point_forces(lam), int(results.info.iter))
