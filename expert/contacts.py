@@ -60,6 +60,7 @@ class Contact:
         if not (0 < self.friction <= 3):
             raise ControllerError(f"contact {self.name}: friction {self.friction} not in (0, 3]")
         self.normals /= np.linalg.norm(self.normals, axis=1, keepdims=True)
+        self._edges_local = self._compute_edges_local()
 
     @property
     def n_lambda(self) -> int:
@@ -67,10 +68,13 @@ class Contact:
 
     def cone_edges(self, rotation_frame_to_world: np.ndarray) -> np.ndarray:
         """(k, n_edges, 3) unit edges of each point's cone [-], world frame."""
+        return self._edges_local @ rotation_frame_to_world.T
+
+    def _compute_edges_local(self) -> np.ndarray:
+        """(k, n_edges, 3) the cones' unit edges in the contact frame (fixed in it)."""
         edges = np.empty((self.points.shape[0], self.n_edges, 3))
         angles = 2 * np.pi * np.arange(self.n_edges) / self.n_edges
-        for i, normal_local in enumerate(self.normals):
-            normal = rotation_frame_to_world @ normal_local
+        for i, normal in enumerate(self.normals):
             tangent = np.cross(normal, [1.0, 0.0, 0.0])
             if np.linalg.norm(tangent) < 1e-6:
                 tangent = np.cross(normal, [0.0, 1.0, 0.0])

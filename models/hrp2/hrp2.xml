@@ -234,18 +234,18 @@
     </body>
   </worldbody>
   <actuator>
-    <position name="RLEG_JOINT0" joint="RLEG_JOINT0" kp="900" kv="36.5012068" ctrlrange="-0.7854 0.5236" forcerange="-86.2 86.2" />
+    <position name="RLEG_JOINT0" joint="RLEG_JOINT0" kp="3600" kv="73.0024135" ctrlrange="-0.7854 0.5236" forcerange="-86.2 86.2" />
     <position name="RLEG_JOINT1" joint="RLEG_JOINT1" kp="4300" kv="162.947998" ctrlrange="-0.6109 0.3491" forcerange="-175.4 175.4" />
     <position name="RLEG_JOINT2" joint="RLEG_JOINT2" kp="3300" kv="143.107905" ctrlrange="-2.1817 0.733" forcerange="-151.4 151.4" />
     <position name="RLEG_JOINT3" joint="RLEG_JOINT3" kp="4100" kv="121.950425" ctrlrange="-0.0349 2.618" forcerange="-168.3 168.3" />
     <position name="RLEG_JOINT4" joint="RLEG_JOINT4" kp="2420" kv="56.8728901" ctrlrange="-1.309 0.733" forcerange="-131.6 131.6" />
-    <position name="RLEG_JOINT5" joint="RLEG_JOINT5" kp="750" kv="24.6590986" ctrlrange="-0.3491 0.6109" forcerange="-73.1 73.1" />
-    <position name="LLEG_JOINT0" joint="LLEG_JOINT0" kp="900" kv="36.5012068" ctrlrange="-0.5236 0.7854" forcerange="-86.2 86.2" />
+    <position name="RLEG_JOINT5" joint="RLEG_JOINT5" kp="3000" kv="49.3181972" ctrlrange="-0.3491 0.6109" forcerange="-73.1 73.1" />
+    <position name="LLEG_JOINT0" joint="LLEG_JOINT0" kp="3600" kv="73.0024135" ctrlrange="-0.5236 0.7854" forcerange="-86.2 86.2" />
     <position name="LLEG_JOINT1" joint="LLEG_JOINT1" kp="4300" kv="162.947998" ctrlrange="-0.3491 0.6109" forcerange="-175.4 175.4" />
     <position name="LLEG_JOINT2" joint="LLEG_JOINT2" kp="3300" kv="143.107905" ctrlrange="-2.1817 0.733" forcerange="-151.4 151.4" />
     <position name="LLEG_JOINT3" joint="LLEG_JOINT3" kp="4100" kv="121.950425" ctrlrange="-0.0349 2.618" forcerange="-168.3 168.3" />
     <position name="LLEG_JOINT4" joint="LLEG_JOINT4" kp="2420" kv="56.8728901" ctrlrange="-1.309 0.733" forcerange="-131.6 131.6" />
-    <position name="LLEG_JOINT5" joint="LLEG_JOINT5" kp="750" kv="24.6590986" ctrlrange="-0.6109 0.3491" forcerange="-73.1 73.1" />
+    <position name="LLEG_JOINT5" joint="LLEG_JOINT5" kp="3000" kv="49.3181972" ctrlrange="-0.6109 0.3491" forcerange="-73.1 73.1" />
     <position name="CHEST_JOINT0" joint="CHEST_JOINT0" kp="3200" kv="143.533964" ctrlrange="-0.7854 0.7854" forcerange="-151.8 151.8" />
     <position name="CHEST_JOINT1" joint="CHEST_JOINT1" kp="10900" kv="300.910049" ctrlrange="-0.0873 1.0472" forcerange="-278.9 278.9" />
     <position name="HEAD_JOINT0" joint="HEAD_JOINT0" kp="330" kv="6.90541747" ctrlrange="-0.7854 0.7854" forcerange="-9.6 9.6" />

@@ -26,19 +26,22 @@ class JointFigures:
     upper_rad: float
     effort_nm: float
     velocity_rad_s: float
-    kp_nm_per_rad: float  # JSK variant's simulation P gain
+    kp_nm_per_rad: float  # JSK variant's simulation P gain (two are raised, see RIGHT_LEG)
     armature_kg_m2: float  # plausible: rotor inertia x gear ratio^2 of a harmonic-drive joint
 
 
 X, Y, Z = (1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)
 
+# Hip yaw and ankle roll: plausible P gains, 4x the JSK figures (900, 750 N m/rad). With those,
+# HRP-2 standing on one compliant ankle is barely stiffer than its own gravity (m g h = 450 N m/rad)
+# and tips over; the real robot's servos are stiff ("it behaves like a rock", seed paper IV-C).
 RIGHT_LEG = (
-    JointFigures("RLEG_JOINT0", Z, -0.7854, 0.5236, 86.2, 3.541, 900.0, 0.5),
+    JointFigures("RLEG_JOINT0", Z, -0.7854, 0.5236, 86.2, 3.541, 3600.0, 0.5),
     JointFigures("RLEG_JOINT1", X, -0.6109, 0.3491, 175.4, 3.810, 4300.0, 1.0),
     JointFigures("RLEG_JOINT2", Y, -2.1817, 0.7330, 151.4, 4.422, 3300.0, 1.0),
     JointFigures("RLEG_JOINT3", Y, -0.0349, 2.6180, 168.3, 3.980, 4100.0, 1.0),
     JointFigures("RLEG_JOINT4", Y, -1.3090, 0.7330, 131.6, 5.079, 2420.0, 0.5),
-    JointFigures("RLEG_JOINT5", X, -0.3491, 0.6109, 73.1, 9.143, 750.0, 0.3),
+    JointFigures("RLEG_JOINT5", X, -0.3491, 0.6109, 73.1, 9.143, 3000.0, 0.3),
 )
 CHEST = (
     JointFigures("CHEST_JOINT0", Z, -0.7854, 0.7854, 151.8, 4.402, 3200.0, 1.0),

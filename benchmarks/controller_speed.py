@@ -1,0 +1,85 @@
+"""Time of one whole-body control tick with 2, 3 and 4 contacts, beside one MuJoCo step.
+
+    python benchmarks/controller_speed.py [--ticks 2000]
+
+A tick is what the controller does every 5 ms: model update (kinematics, Jacobians, mass matrix,
+nonlinear effects, CoM), task and constraint assembly, and the proxsuite solve (warm-started),
+then integration into the model's configuration. Contacts: both soles flat on the floor (2), plus
+the right clamp on a bar (3), plus the left one (4); tasks: CoM, waist orientation, posture.
+The robot stands in LadderClimb-v0 and the controller runs in closed loop on it. Printed: median
+and 99th percentile [ms] of the tick, and of one ``mujoco.mj_step`` of the same scene (1 ms of
+physics; one control period is 5 of them), and their ratio. The seed paper reports about 1 ms
+for the whole tick with 3 or 4 contacts (LSSOL, i7 2.6 GHz); this project's goal is 0.5 ms
+with 4 contacts.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import gymnasium as gym  # noqa: E402
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+
+import ladder_env  # noqa: E402,F401
+from expert.contacts import clamp_on_bar, sole_on_plane  # noqa: E402
+from expert.controller import Controller  # noqa: E402
+from expert.tasks import ComTask, FrameOrientationTask, PostureTask  # noqa: E402
+
+
+def tick_times(n_contacts: int, ticks: int) -> np.ndarray:
+    env = gym.make("LadderClimb-v0")
+    obs, _ = env.reset(seed=0)
+    controller = Controller()
+    controller.reset_standing(obs)
+    robot = controller.robot
+    contacts = [sole_on_plane("right_foot", "r", 1.0), sole_on_plane("left_foot", "l", 1.0),
+                clamp_on_bar("right_hand", "r", 0.8), clamp_on_bar("left_hand", "l", 0.8)]
+    for contact in contacts[:n_contacts]:
+        controller.add_contact(contact)
+    controller.add_task("com", ComTask(robot, robot.data.com[0].copy(), weight=100.0))
+    controller.add_task("waist", FrameOrientationTask(robot, "waist", np.eye(3), weight=10.0))
+    controller.add_task("posture", PostureTask(robot, controller.q.copy(), weight=1.0))
+    times = np.empty(ticks)
+    for i in range(ticks):
+        start = time.perf_counter()
+        action = controller.step(obs)
+        times[i] = time.perf_counter() - start
+        obs, *_ = env.step(action)
+    env.close()
+    return times[ticks // 10:]  # leave out the first ticks (allocation, first factorization)
+
+
+def mj_step_times(steps: int) -> np.ndarray:
+    env = gym.make("LadderClimb-v0")
+    env.reset(seed=0)
+    model, data = env.unwrapped.model, env.unwrapped.data
+    times = np.empty(steps)
+    for i in range(steps):
+        start = time.perf_counter()
+        mujoco.mj_step(model, data)
+        times[i] = time.perf_counter() - start
+    env.close()
+    return times
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--ticks", type=int, default=2000)
+    args = parser.parse_args()
+    step = mj_step_times(args.ticks)
+    step_median = np.median(step)
+    print(f"{'contacts':<10}{'tick median [ms]':>18}{'tick p99 [ms]':>15}"
+          f"{'mj_step median [ms]':>21}{'tick / mj_step':>16}")
+    for n in (2, 3, 4):
+        tick = tick_times(n, args.ticks)
+        print(f"{n:<10}{1e3 * np.median(tick):>18.3f}{1e3 * np.percentile(tick, 99):>15.3f}"
+              f"{1e3 * step_median:>21.3f}{np.median(tick) / step_median:>16.1f}")
+
+
+if __name__ == "__main__":
+    main()
