@@ -66,6 +66,9 @@ def shift_and_lift():
     touched = lambda: obs[s["wrench_left_ankle"]][2] > TOUCH_FORCE_N  # noqa: E731
     run(ramp(lifted, left_sole - [0.0, 0.0, 0.02], 400), foot, until=touched)
     record["touched"] = touched()
+    # Then press the model's sole down to its place on the model's floor: the real sole is
+    # already there, so this levels the robot the sag had tilted, and the contact starts flat.
+    run(ramp(foot.target.copy(), left_sole, 100), foot)
     record["lift_end"] = len(record["left_sole_z"])
     controller.remove_task("left_foot")
     controller.remove_task("left_foot_attitude")
