@@ -61,6 +61,11 @@ class Contact:
             raise ControllerError(f"contact {self.name}: friction {self.friction} not in (0, 3]")
         self.normals /= np.linalg.norm(self.normals, axis=1, keepdims=True)
         self._edges_local = self._compute_edges_local()
+        # The wrench, in the contact frame, of unit cone-edge weights: force e, moment p x e
+        # about the frame's origin. Constant in the frame: the QP's force map is J_local^T of it.
+        edges = self._edges_local  # (k, n_edges, 3)
+        moments = np.cross(self.points[:, None, :], edges)  # (k, n_edges, 3)
+        self.wrench_basis = np.vstack([edges.reshape(-1, 3).T, moments.reshape(-1, 3).T])
 
     @property
     def n_lambda(self) -> int:

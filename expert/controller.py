@@ -10,7 +10,7 @@ III-A). A QP that fails never raises here: the controller damps the model's moti
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
@@ -36,10 +36,9 @@ class Diagnostics:
 
     status: QPStatus = QPStatus.SOLVED
     fallbacks: int = 0  # ticks on the fallback since reset
-    solve_time_s: float = 0.0
+    tick_time_s: float = 0.0  # model update, assembly and solve of the last tick [s]
     qp_iterations: int = 0
     solution: QPSolution | None = None
-    history: list = field(default_factory=list)
 
 
 class Controller:
@@ -137,7 +136,7 @@ class Controller:
             qdd = -FALLBACK_DAMPING * self.v / self.dt
             self.diagnostics.fallbacks += 1
         self.diagnostics.status = solution.status
-        self.diagnostics.solve_time_s = elapsed
+        self.diagnostics.tick_time_s = elapsed
         self.diagnostics.qp_iterations = solution.iterations
         self.diagnostics.solution = solution
         self.v = self.v + qdd * self.dt

@@ -33,6 +33,7 @@ class QPContext:
     dt: float
     lambda_offsets: dict[str, int] = field(default_factory=dict)
     _force_map: np.ndarray | None = None  # (nv, n_lambda): sum_p J_p^T G_p
+    _local_jacobians: dict[str, np.ndarray] = field(default_factory=dict)
 
     @property
     def n_lambda(self) -> int:
@@ -42,22 +43,23 @@ class QPContext:
     def n_x(self) -> int:
         return self.robot.nv + self.n_lambda
 
-    def contact_force_jacobian_transpose(self) -> np.ndarray:
-        """(nv, n_lambda): the generalized force of unit cone-edge weights."""
-        if self._force_map is None:
+    def frame_jacobian_local(self, frame: str) -> np.ndarray:
+        """(6, nv) the frame's Jacobian, LOCAL frame (linear then angular), cached this tick."""
+        jacobian = self._local_jacobians.get(frame)
+        if jacobian is None:
             robot = self.robot
-            columns = []
-            for contact in self.contacts:
-                frame = robot.frame_id(contact.frame)
-                placement = robot.data.oMf[frame]
-                jacobian = pin.getFrameJacobian(robot.model, robot.data, frame,
-                                                pin.LOCAL_WORLD_ALIGNED)
-                edges = contact.cone_edges(placement.rotation)  # (k, n_edges, 3)
-                for point, point_edges in zip(contact.points, edges):
-                    offset = placement.rotation @ point
-                    point_jacobian = jacobian[:3] - pin.skew(offset) @ jacobian[3:]  # (3, nv)
-                    columns.append(point_jacobian.T @ point_edges.T)  # (nv, n_edges)
-            self._force_map = (np.hstack(columns) if columns
+            jacobian = pin.getFrameJacobian(robot.model, robot.data, robot.frame_id(frame),
+                                            pin.LOCAL)
+            self._local_jacobians[frame] = jacobian
+        return jacobian
+
+    def contact_force_jacobian_transpose(self) -> np.ndarray:
+        """(nv, n_lambda): the generalized force of unit cone-edge weights, sum_p J_p^T G_p
+        (each contact's constant wrench basis mapped by its frame's LOCAL Jacobian)."""
+        if self._force_map is None:
+            blocks = [self.frame_jacobian_local(c.frame).T @ c.wrench_basis
+                      for c in self.contacts]
+            self._force_map = (np.hstack(blocks) if blocks
                                else np.zeros((self.robot.nv, 0)))
         return self._force_map
 
@@ -84,8 +86,16 @@ class QPSolution:
     qdd: np.ndarray  # (nv,) [rad/s^2, m/s^2]
     lam: np.ndarray  # (n_lambda,)
     torque: np.ndarray  # (nv - 6,) [N m] the actuated joints' torques of the solution
-    point_forces: dict[str, np.ndarray]  # contact name -> (k, 3) [N], world
     iterations: int
+    context: QPContext | None = None
+
+    @property
+    def point_forces(self) -> dict[str, np.ndarray]:
+        """Contact name -> (k, 3) point forces [N], world frame (computed on demand: the
+        control loop itself does not need them)."""
+        if self.context is None:
+            return {}
+        return self.context.point_forces(self.lam)
 
 
 class WholeBodyQP:
@@ -148,12 +158,28 @@ class WholeBodyQP:
         A_all = np.vstack([r.A for r in rows]) if rows else np.zeros((0, n_x))
         lower = np.concatenate([r.lower for r in rows]) if rows else np.zeros(0)
         upper = np.concatenate([r.upper for r in rows]) if rows else np.zeros(0)
-        equal = lower == upper
-        A, b = A_all[equal], lower[equal]
-        C, l, u = A_all[~equal], lower[~equal], upper[~equal]
-        l_box = np.concatenate([np.full(nv, -INFINITY), np.zeros(n_x - nv)])
+        l_box = np.concatenate([np.full(nv, -INFINITY), np.zeros(n_x - nv)])  # lambda >= 0
         u_box = np.full(n_x, INFINITY)
+        # Rows on one variable alone (joint-limit dampers) are the solver's cheap box bounds.
+        nonzero = A_all != 0.0
+        single = nonzero.sum(axis=1) == 1
+        variable = nonzero[single].argmax(axis=1)
+        coefficient = A_all[single, variable]
+        bound_low, bound_up = lower[single] / coefficient, upper[single] / coefficient
+        flip = coefficient < 0
+        bound_low[flip], bound_up[flip] = bound_up[flip], bound_low[flip]
+        np.maximum.at(l_box, variable, bound_low)
+        np.minimum.at(u_box, variable, bound_up)
+        general = ~single
+        equal = general & (lower == upper)
+        inequal = general & (lower != upper)
+        A, b = A_all[equal], lower[equal]
+        C, l, u = A_all[inequal], lower[inequal], upper[inequal]
 
+        if np.any(l > u) or np.any(l_box > u_box):
+            # proxsuite reports such rows as solved while breaking them: no solution exists.
+            return QPSolution(QPStatus.FAILED, np.zeros(nv), np.zeros(n_x - nv),
+                              np.zeros(nv - 6), 0)
         dims = (n_x, A.shape[0], C.shape[0])
         if dims != self._dims:
             self._solver = proxsuite.proxqp.dense.QP(n_x, A.shape[0], C.shape[0], True)
@@ -172,9 +198,9 @@ class WholeBodyQP:
         x = np.asarray(results.x)
         if not solved or not np.all(np.isfinite(x)):
             return QPSolution(QPStatus.FAILED, np.zeros(nv), np.zeros(n_x - nv),
-                              np.zeros(nv - 6), {}, int(results.info.iter))
+                              np.zeros(nv - 6), int(results.info.iter))
         qdd, lam = x[:nv], x[nv:]
         generalized = (robot.data.M @ qdd + robot.data.nle
                        - context.contact_force_jacobian_transpose() @ lam)
-        return QPSolution(QPStatus.SOLVED, qdd, lam, generalized[6:],
-                          context.point_forces(lam), int(results.info.iter))
+        return QPSolution(QPStatus.SOLVED, qdd, lam, generalized[6:], int(results.info.iter),
+                          context)

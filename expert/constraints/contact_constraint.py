@@ -26,7 +26,7 @@ class ContactConstraint(Constraint):
         rows, rhs = [], []
         for contact in context.contacts:
             frame = robot.frame_id(contact.frame)
-            jacobian = pin.getFrameJacobian(robot.model, robot.data, frame, pin.LOCAL)
+            jacobian = context.frame_jacobian_local(contact.frame)
             drift = pin.getFrameClassicalAcceleration(robot.model, robot.data, frame,
                                                       pin.LOCAL).vector
             velocity = pin.getFrameVelocity(robot.model, robot.data, frame, pin.LOCAL).vector

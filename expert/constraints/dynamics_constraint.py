@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from expert.constraints.constraint import Constraint, LinearRows
+from models.errors import ControllerError
 
 
 class DynamicsConstraint(Constraint):
@@ -19,6 +20,11 @@ class DynamicsConstraint(Constraint):
 
     def __init__(self, torque_limit: np.ndarray) -> None:
         self.torque_limit = np.asarray(torque_limit, dtype=float)
+        # A negative (or NaN) bound gives rows with lower > upper, which proxsuite reports as
+        # solved with a solution that breaks them: refuse it here.
+        if self.torque_limit.ndim != 1 or not np.all(self.torque_limit >= 0):
+            raise ControllerError(
+                f"torque_limit must be a vector of bounds >= 0 [N m], got {self.torque_limit}")
 
     def compute_rows(self, context) -> LinearRows:
         robot = context.robot
