@@ -92,10 +92,13 @@ class Contact:
         return edges
 
 
-def sole_on_plane(name: str, side: str, friction: float) -> Contact:
-    """A sole flat on the floor or the landing: its four corners, normal along the sole's z."""
-    front, rear = hrp2_spec.SOLE_FRONT_M, hrp2_spec.SOLE_REAR_M
-    half_width = hrp2_spec.SOLE_HALF_WIDTH_M
+def sole_on_plane(name: str, side: str, friction: float,
+                  margin_m: float = 0.0) -> Contact:
+    """A sole flat on the floor or the landing: the corners of its support rectangle shrunk
+    by ``margin_m`` [m] on every side (a margin keeps the QP's centre of pressure off the edges,
+    where a small model error tips the real foot), normal along the sole's z."""
+    front, rear = hrp2_spec.SOLE_FRONT_M - margin_m, hrp2_spec.SOLE_REAR_M - margin_m
+    half_width = hrp2_spec.SOLE_HALF_WIDTH_M - margin_m
     corners = [(front, half_width, 0.0), (front, -half_width, 0.0),
                (-rear, half_width, 0.0), (-rear, -half_width, 0.0)]
     return Contact(name, f"{side}_sole", "sole_on_plane", corners, [(0, 0, 1)] * 4, friction)

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from expert.compliance import ComplianceCompensation
 from expert.constraints import ContactConstraint, DynamicsConstraint, JointLimitConstraint
 from expert.contacts import Contact
 from expert.robot_model import RobotModel
@@ -61,6 +62,7 @@ class Controller:
         self.q = None  # the controller's model configuration (nq,)
         self.v = np.zeros(self.robot.nv)
         self.jaw_targets = np.full(2, JAW_OPEN_RAD)
+        self.compensation = ComplianceCompensation(self.robot)
         self.diagnostics = Diagnostics()
 
     # -- set-up -------------------------------------------------------------------------------
@@ -123,11 +125,13 @@ class Controller:
 
     def step(self, observation) -> np.ndarray:
         """One control tick: the normalized action (30,) float32 for the environment."""
-        self.parse(observation)  # the sensors are checked before anything reaches the servos
+        sensed = self.parse(observation)  # checked before anything reaches the servos
         if self.q is None:
             self.reset_standing(observation)
         start = time.perf_counter()
         self.robot.update(self.q, self.v)
+        soles = [c.frame for c in self.qp.contacts.values() if c.kind.startswith("sole")]
+        self.compensation.update(self.qp.tasks, sensed["imu_orientation"], soles, self.dt)
         solution = self.qp.solve()
         elapsed = time.perf_counter() - start
         if solution.status is QPStatus.SOLVED:

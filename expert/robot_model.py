@@ -108,6 +108,12 @@ class RobotModel:
         pin.centerOfMass(model, data, q, v, np.zeros(model.nv))
         pin.jacobianCenterOfMass(model, data, q, False)
 
+    def update_kinematics(self, q: np.ndarray) -> None:
+        """Placements and the CoM only, for (q, 0): what task errors read."""
+        self.q, self.v = q, np.zeros(self.model.nv)
+        pin.framesForwardKinematics(self.model, self.data, q)
+        pin.centerOfMass(self.model, self.data, q, False)
+
     def half_sitting(self) -> np.ndarray:
         """The half-sitting configuration, waist at 0.6487 m above the origin."""
         from models.hrp2 import spec as hrp2_spec

@@ -12,6 +12,7 @@ from expert.controller import Controller
 from expert.tasks import ComTask, FrameOrientationTask, PostureTask
 
 FLOOR_FRICTION = 1.0  # the floor's, as the robot's model of the world knows it
+SOLE_MARGIN_M = 0.03  # the QP's centre of pressure stays this far inside each sole's edges
 
 
 @dataclass
@@ -27,7 +28,7 @@ def stand(controller: Controller, observation: np.ndarray) -> StandingTasks:
     controller.reset_standing(observation)
     robot = controller.robot
     for side, name in (("r", "right_foot"), ("l", "left_foot")):
-        controller.add_contact(sole_on_plane(name, side, FLOOR_FRICTION))
+        controller.add_contact(sole_on_plane(name, side, FLOOR_FRICTION, SOLE_MARGIN_M))
     tasks = StandingTasks(
         com=ComTask(robot, robot.data.com[0].copy(), weight=100.0, stiffness=20.0),
         posture=PostureTask(robot, controller.q.copy(), weight=1.0, stiffness=10.0),

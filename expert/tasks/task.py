@@ -45,6 +45,8 @@ class Task(abc.ABC):
         self.weight = float(weight)
         self.stiffness = float(stiffness)
         self.damping = 2.0 * math.sqrt(stiffness) if damping is None else float(damping)
+        # Added to the error in the set point; the compliance compensation integrates it.
+        self.error_offset = 0.0
 
     @abc.abstractmethod
     def compute_error(self, robot: RobotModel) -> np.ndarray:
@@ -60,7 +62,8 @@ class Task(abc.ABC):
 
     def desired_acceleration(self, robot: RobotModel, jacobian: np.ndarray, v: np.ndarray
                              ) -> np.ndarray:
-        return self.stiffness * self.compute_error(robot) - self.damping * (jacobian @ v)
+        error = self.compute_error(robot) + self.error_offset
+        return self.stiffness * error - self.damping * (jacobian @ v)
 
     def compute_qp_objective(self, robot: RobotModel, v: np.ndarray) -> Objective:
         jacobian = self.compute_jacobian(robot)  # (n, nv)
