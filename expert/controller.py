@@ -25,6 +25,8 @@ from ladder_env.actions import ActionMapping
 from ladder_env.observation_layout import observation_structure
 from models.errors import InvalidObservationError
 from models.hrp2 import servo_command_ranges
+from models.ladder_spec import LadderSpec
+from models.stance_geometry import LadderStance, foot_half_spacing, sole_on_rung_position
 
 CONTROL_PERIOD_S = 0.005
 FALLBACK_DAMPING = 0.2  # fraction of the model's velocity removed per tick when the QP fails
@@ -63,6 +65,7 @@ class Controller:
         self.v = np.zeros(self.robot.nv)
         self.jaw_targets = np.full(2, JAW_OPEN_RAD)
         self.compensation = ComplianceCompensation(self.robot)
+        self.force_controls: list = []  # GripperForceControl objects, updated every tick
         self.diagnostics = Diagnostics()
 
     # -- set-up -------------------------------------------------------------------------------
@@ -88,22 +91,39 @@ class Controller:
     def reset_standing(self, observation: np.ndarray) -> None:
         """Starts the model from the sensed joint angles, standing on the floor: the waist above
         the origin (the environments' start), attitude from the IMU, soles on z = 0."""
+        def on_floor(soles: list[np.ndarray]) -> np.ndarray:
+            return np.array([0.0, 0.0, -np.mean([p[2] for p in soles])])
+
+        self._reset(observation, on_floor)
+
+    def reset_on_ladder(self, observation: np.ndarray, ladder: LadderSpec,
+                        stance: LadderStance) -> None:
+        """Starts the model from the sensed joint angles on the ladder, in the known starting
+        stance: attitude from the IMU, the soles' sites where that stance puts them."""
+        y = foot_half_spacing(ladder)
+        targets = [sole_on_rung_position(ladder, stance.right_foot, -y),
+                   sole_on_rung_position(ladder, stance.left_foot, y)]
+
+        def on_rungs(soles: list[np.ndarray]) -> np.ndarray:
+            return np.mean(targets, axis=0) - np.mean(soles, axis=0)
+
+        self._reset(observation, on_rungs)
+
+    def _reset(self, observation: np.ndarray, translation_of_soles) -> None:
         sensed = self.parse(observation)
         q = pin.neutral(self.robot.model)
         q[self.robot.body_joint_q] = sensed["joint_position"][self.robot.servo_of_body_joint]
-        jaws = sensed["joint_position"][self.robot.gripper_servos]
-        self.jaw_targets = jaws.copy()
+        self.jaw_targets = sensed["joint_position"][self.robot.gripper_servos].copy()
         # Attitude: the IMU's, carried from the chest to the waist by the kinematics.
         model, data = self.robot.model, self.robot.data
         pin.framesForwardKinematics(model, data, q)
         imu = data.oMf[self.robot.frame_id("imu")]
         w, x, y, z = sensed["imu_orientation"]
         world_imu = pin.Quaternion(w, x, y, z).normalized().toRotationMatrix()
-        world_waist = world_imu @ imu.rotation.T
-        q[3:7] = pin.Quaternion(world_waist).coeffs()
+        q[3:7] = pin.Quaternion(world_imu @ imu.rotation.T).coeffs()
         pin.framesForwardKinematics(model, data, q)
-        soles = [data.oMf[self.robot.frame_id(s)].translation for s in ("r_sole", "l_sole")]
-        q[2] -= np.mean([p[2] for p in soles])
+        soles = [data.oMf[self.robot.frame_id(s)].translation.copy() for s in ("r_sole", "l_sole")]
+        q[:3] += translation_of_soles(soles)
         self.q = q
         self.v = np.zeros(self.robot.nv)
         self.robot.update(self.q, self.v)
@@ -130,6 +150,8 @@ class Controller:
             self.reset_standing(observation)
         start = time.perf_counter()
         self.robot.update(self.q, self.v)
+        for force_control in self.force_controls:
+            force_control.update(sensed)
         soles = [c.frame for c in self.qp.contacts.values() if c.kind.startswith("sole")]
         self.compensation.update(self.qp.tasks, sensed["imu_orientation"], soles, self.dt)
         solution = self.qp.solve()

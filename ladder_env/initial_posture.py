@@ -7,7 +7,6 @@ fingers pointing at the ladder, the rest as close as possible to a reference cli
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 
 import mujoco
 import numpy as np
@@ -16,15 +15,15 @@ import proxsuite
 
 from models.errors import LadderClimbError
 from models.hrp2 import GRIPPER_JOINTS, pinocchio_model
-from models.hrp2.gripper import CAVITY_BASE_DEPTH, JAW_LEVER_M
 from models.ladder import LadderSpec
+from models.stance_geometry import (  # noqa: F401  (HAND_ON_RUNG_ROTATION re-exported)
+    HAND_ON_RUNG_ROTATION,
+    LadderStance,
+    clamp_on_rung_position,
+    foot_half_spacing,
+    sole_on_rung_position,
+)
 
-# Hand frame axes in world when grasping a rung from the front: fingers (-z_hand) towards +x,
-# the bar along y_hand = y_world.
-HAND_ON_RUNG_ROTATION = np.array([[0.0, 0.0, -1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]])
-# A sole stands on a rung with the rung's axis this far [m] ahead of the ankle.
-RUNG_AHEAD_OF_ANKLE_M = 0.03
-FOOT_HALF_SPACING_M = 0.095
 HAND_REACH_ABOVE_FOOT_M = 1.35  # hands on the highest rung at most this high above the lower foot
 MAX_STEP = 0.2  # [rad] or [m] per IK iteration
 MAX_ITERATIONS = 600
@@ -47,16 +46,6 @@ CLIMBING_REFERENCE = {  # joint angles [rad] of a crouched on-ladder posture (IK
 
 class PostureNotFoundError(LadderClimbError):
     """Inverse kinematics found no posture reaching the requested contacts."""
-
-
-@dataclass(frozen=True)
-class LadderStance:
-    """Which rung each limb holds (1-indexed)."""
-
-    right_foot: int
-    left_foot: int
-    right_hand: int
-    left_hand: int
 
 
 def descend_stance_candidates(ladder: LadderSpec, lowest_foot_rung: int = 4
@@ -211,26 +200,17 @@ def on_ladder_qpos(model: mujoco.MjModel, ladder: LadderSpec, stance: LadderStan
     frames = {name: robot.getFrameId(name, pin.OP_FRAME)
               for name in ("r_sole", "l_sole", "r_gripper", "l_gripper")}
     half_width = ladder.clear_width / 2
-    foot_y = min(FOOT_HALF_SPACING_M, half_width - 0.08)
+    foot_y = foot_half_spacing(ladder)
     hand_y = half_width - HAND_INSET_FROM_STRINGER_M
     hand_y_range = {"r_gripper": (-half_width + CLAMP_CLEARANCE_TO_STRINGER_M, -0.05),
                     "l_gripper": (0.05, half_width - CLAMP_CLEARANCE_TO_STRINGER_M)}
 
     def sole_target(rung: int, y: float) -> pin.SE3:
-        centre = ladder.rung_center(rung)
-        position = np.array([centre[0] - RUNG_AHEAD_OF_ANKLE_M, y, ladder.rung_top_z(rung)])
-        return pin.SE3(np.eye(3), position)
-
-    # The clamp frame is the cavity's centre; put the bar against the shut lip, where the
-    # robot's weight will press it anyway, so that the grasp starts loaded, not with a jolt.
-    lip_gap = CAVITY_BASE_DEPTH / 2 + JAW_LEVER_M * np.sin(jaw_stop_rad)
-    bar_rest_offset = max(lip_gap - ladder.rung_step_depth / 2, 0.0)
+        return pin.SE3(np.eye(3), sole_on_rung_position(ladder, rung, y))
 
     def hand_target(rung: int, y: float) -> pin.SE3:
-        centre = ladder.rung_center(rung)
-        position = np.array([centre[0], y, centre[2]])
-        position += HAND_ON_RUNG_ROTATION[:, 2] * bar_rest_offset  # hand +z: towards the robot
-        return pin.SE3(HAND_ON_RUNG_ROTATION, position)
+        return pin.SE3(HAND_ON_RUNG_ROTATION,
+                       clamp_on_rung_position(ladder, rung, y, jaw_stop_rad))
 
     targets = {
         "r_sole": sole_target(stance.right_foot, -foot_y),

@@ -1,0 +1,53 @@
+"""Where HRP-2's soles and clamps go on a ladder's rungs: the stance geometry that the starting
+postures, the controller and the planner share (numpy only, no simulator).
+
+World frame as in :mod:`models.ladder_spec`: z up, the ladder in front of the robot along +x.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from models.hrp2.gripper import CAVITY_BASE_DEPTH, JAW_LEVER_M
+from models.ladder_spec import LadderSpec
+
+# Hand frame axes in world when grasping a rung from the front: fingers (-z_hand) towards +x,
+# the bar along y_hand = y_world.
+HAND_ON_RUNG_ROTATION = np.array([[0.0, 0.0, -1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]])
+# A sole stands on a rung with the rung's axis this far [m] ahead of the ankle.
+RUNG_AHEAD_OF_ANKLE_M = 0.03
+FOOT_HALF_SPACING_M = 0.095  # the hips' half spacing [m]
+
+
+@dataclass(frozen=True)
+class LadderStance:
+    """Which rung each limb holds (1-indexed)."""
+
+    right_foot: int
+    left_foot: int
+    right_hand: int
+    left_hand: int
+
+
+def foot_half_spacing(ladder: LadderSpec) -> float:
+    """|y| [m] of a sole's site on a rung: the hips' spacing, or less on a narrow ladder."""
+    return min(FOOT_HALF_SPACING_M, ladder.clear_width / 2 - 0.08)
+
+
+def sole_on_rung_position(ladder: LadderSpec, rung: int, y: float) -> np.ndarray:
+    """(3,) world position [m] of a sole's site standing flat on ``rung`` at lateral ``y``."""
+    centre = ladder.rung_center(rung)
+    return np.array([centre[0] - RUNG_AHEAD_OF_ANKLE_M, y, ladder.rung_top_z(rung)])
+
+
+def clamp_on_rung_position(ladder: LadderSpec, rung: int, y: float,
+                           jaw_stop_rad: float) -> np.ndarray:
+    """(3,) world position [m] of a clamp's frame (the cavity's centre) on ``rung`` at ``y``,
+    the bar resting against the shut lip, where a robot hanging back presses it."""
+    lip_gap = CAVITY_BASE_DEPTH / 2 + JAW_LEVER_M * np.sin(jaw_stop_rad)
+    bar_rest_offset = max(lip_gap - ladder.rung_step_depth / 2, 0.0)
+    centre = ladder.rung_center(rung)
+    position = np.array([centre[0], y, centre[2]])
+    return position + HAND_ON_RUNG_ROTATION[:, 2] * bar_rest_offset  # hand +z: to the robot
