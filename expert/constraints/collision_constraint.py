@@ -1,0 +1,170 @@
+"""Collision avoidance as velocity dampers (seed paper, III-A, constraint 5):
+
+    d(delta)/dt + T d2(delta)/dt2 >= -xi (delta - delta_s) / (delta_i - delta_s)
+
+for every pair of geoms closer than the influence distance delta_i; delta_s is the security
+distance never entered and xi [m/s] the damping (the approach speed allowed at delta_i). With p
+the robot's closest point, rigidly attached to its geom's joint, J_p its world point Jacobian
+and n the unit normal from the other geom towards the robot's:
+
+    d(delta)/dt = n^T J_p v,    d2(delta)/dt2 = n^T (J_p qdd + Jdot_p v)  (+ ndot^T J_p v)
+
+so each pair gives one row over qdd:
+
+    T n^T J_p qdd >= -xi (delta - delta_s) / (delta_i - delta_s) - n^T J_p v - T n^T Jdot_p v
+
+Jdot_p v is the point's classical acceleration at qdd = 0. The ndot term is NEGLECTED (the
+paper differentiates the normal numerically instead): n is unit, so ndot is tangential, and for
+convex shapes a tangential relative motion only makes the distance grow (the distance along a
+straight relative path is convex), so leaving it out makes the bound conservative, and needs no
+memory of the previous tick. A self-collision pair (two robot geoms a, b) uses the relative
+Jacobian J_pa - J_pb and the relative drift.
+
+Besides its closest points, each active pair bounds the distances of the robot points at the
+ends of a near-degenerate contact (a box face or a capsule parallel to a rung: coal's closest
+point jumps between them from tick to tick, see ``tilt_rad``); such a point's distance is never
+below the pair's, so these rows are conservative.
+
+Distances come from coal on the controller's model (see :mod:`expert.collision_geometry`); the
+clamp jaws' geoms follow ``geometry.set_jaw_angles`` (the reduced model locks the jaws).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+import numpy as np
+import pinocchio as pin
+
+from expert.collision_geometry import CollisionGeometry, PairDistance, check_same_structure
+from expert.constraints.constraint import Constraint, LinearRows
+from models.errors import ControllerError
+from models.ladder_spec import LadderSpec
+
+INFINITY = 1e20  # the QP's (expert.whole_body_qp.INFINITY)
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b for 3-vectors (numpy's cross costs ~10 us a call)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
+                     a[0] * b[1] - a[1] * b[0]])
+
+
+class CollisionConstraint(Constraint):
+    """Velocity-damper rows keeping geom pairs at least ``security_m`` apart.
+
+    Args:
+        pairs: (first, second) geom names: first a robot geom (``r_palm``, ``r_shin``, ...),
+            second a ladder geom (``rung_3``, ``left_stringer``, ...) or another robot geom
+            (self-collision). A (ladder, robot) pair is swapped. Unknown names raise
+            ControllerError listing the existing ones.
+        influence_m: delta_i [m], the distance below which a pair's row is active.
+        security_m: delta_s [m], the distance never entered.
+        damping: xi [m/s]. Over a period T the distance shrinks at most by
+            T xi (delta - delta_s) / (delta_i - delta_s): keep T xi < delta_i - delta_s.
+        ladder: the ladder (LadderSpec) the shapes are built from, if ``geometry`` is None.
+        geometry: a CollisionGeometry to share (its jaw angles, its ladder).
+        tilt_rad: > 0 also bounds, for every active pair, the distances of the robot points
+            at the ends of a near-degenerate contact (CollisionGeometry.extreme_witnesses,
+            found by tilting the robot geom this much): where a box face or edge or a capsule
+            lies parallel to a rung, coal's closest point jumps between the ends of the
+            contact segment from tick to tick, and a row on the closest point alone lets the
+            other end creep in (measured: 1.5 mm into delta_s within 0.15 s). 0 disables.
+    """
+
+    def __init__(self, pairs: Iterable[tuple[str, str]], influence_m: float = 0.05,
+                 security_m: float = 0.005, damping: float = 0.5, *,
+                 ladder: LadderSpec | None = None,
+                 geometry: CollisionGeometry | None = None, tilt_rad: float = 0.1) -> None:
+        if not (0.0 <= security_m < influence_m):
+            raise ControllerError(f"CollisionConstraint needs 0 <= security_m < influence_m, "
+                                  f"got {security_m} and {influence_m}")
+        if not damping > 0.0:
+            raise ControllerError(f"CollisionConstraint: damping must be > 0, got {damping}")
+        self.geometry = geometry if geometry is not None else CollisionGeometry(ladder)
+        self.influence = float(influence_m)
+        self.security = float(security_m)
+        self.damping = float(damping)
+        self.tilt_rad = float(tilt_rad)
+        self.pairs: list[tuple[str, str]] = []
+        for pair in pairs:
+            first, second = pair
+            for name in (first, second):
+                self.geometry.check_name(name)
+            if not self.geometry.is_robot(first):
+                first, second = second, first
+            if not self.geometry.is_robot(first):
+                raise ControllerError(f"collision pair {pair!r} has no robot geom; robot geoms: "
+                                      f"{self.geometry.robot_names}")
+            self.pairs.append((first, second))
+        self.distances: dict[tuple[str, str], PairDistance] = {}  # of the last compute_rows
+        self._checked_model = None
+
+    def pair_distances(self, robot) -> dict[tuple[str, str], PairDistance]:
+        """Every pair's distance at the model's last update()."""
+        return {pair: self.geometry.distance(robot.data, *pair) for pair in self.pairs}
+
+    def witness_terms(self, robot, first: str, second: str, witness: PairDistance,
+                      cache: dict | None = None) -> tuple[np.ndarray, float]:
+        """(nv,) d(delta)/dv = n^T J (J the relative point Jacobian for a robot-robot pair)
+        and the drift n^T Jdot v at qdd = 0 of one witness of the pair (first, second)."""
+        cache = {} if cache is None else cache
+        n = witness.normal
+        row, drift = self._normal_terms(robot, cache, first, witness.point, n)
+        if self.geometry.is_robot(second):
+            other_row, other_drift = self._normal_terms(robot, cache, second,
+                                                        witness.other_point, n)
+            row, drift = row - other_row, drift - other_drift
+        return row, drift
+
+    def _normal_terms(self, robot, cache: dict, name: str, point: np.ndarray, n: np.ndarray
+                      ) -> tuple[np.ndarray, float]:
+        """n^T J_p (nv,) and n^T Jdot_p v for the point ``point`` (world) rigidly attached to
+        robot geom ``name``'s joint: J_p its world Jacobian, Jdot_p v its classical
+        acceleration at qdd = 0 (robot.update computes the joint accelerations at qdd = 0)."""
+        joint = self.geometry.parent_joint(name)
+        terms = cache.get(joint)
+        if terms is None:
+            data = robot.data
+            jacobian = pin.getJointJacobian(robot.model, data, joint, pin.LOCAL_WORLD_ALIGNED)
+            placement = data.oMi[joint]
+            rotation = placement.rotation
+            # The joint origin's velocity and spatial acceleration, world axes.
+            terms = (jacobian[:3], jacobian[3:], placement.translation.copy(), rotation,
+                     rotation @ data.v[joint].linear, rotation @ data.v[joint].angular,
+                     rotation @ data.a[joint].linear, rotation @ data.a[joint].angular)
+            cache[joint] = terms
+        linear, angular, origin, _, velocity, omega, acceleration, alpha = terms
+        r = point - origin
+        # v_p = v_o + w x r;  n . (w x r) = (r x n) . w
+        row = n @ linear + _cross(r, n) @ angular
+        # Classical acceleration: a_o + alpha x r + w x (v_o + w x r), a_o the spatial one.
+        point_velocity = velocity + _cross(omega, r)
+        drift = n @ (acceleration + _cross(alpha, r) + _cross(omega, point_velocity))
+        return row, float(drift)
+
+    def compute_rows(self, context) -> LinearRows:
+        robot = context.robot
+        if self._checked_model is not robot.model:
+            check_same_structure(self.geometry.model, robot.model)
+            self._checked_model = robot.model
+        nv, dt = robot.nv, context.dt
+        self.distances = self.pair_distances(robot)
+        rows, lower, cache = [], [], {}
+        scale = self.damping / (self.influence - self.security)
+        for (first, second), result in self.distances.items():
+            if result.distance >= self.influence:
+                continue
+            witnesses = [result]
+            if self.tilt_rad > 0.0:
+                witnesses += self.geometry.extreme_witnesses(
+                    robot.data, first, second, result, self.tilt_rad, below=self.influence)
+            for witness in witnesses:
+                row, drift = self.witness_terms(robot, first, second, witness, cache)
+                rows.append(dt * row)
+                lower.append(-scale * (witness.distance - self.security) - row @ robot.v
+                             - dt * drift)
+        A = np.zeros((len(rows), context.n_x))
+        if rows:
+            A[:, :nv] = np.vstack(rows)
+        return LinearRows(A, np.array(lower, dtype=float), np.full(len(rows), INFINITY))
