@@ -6,6 +6,8 @@ import functools
 import pathlib
 import xml.etree.ElementTree as ET
 
+import numpy as np
+
 _MJCF_PATH = pathlib.Path(__file__).with_name("hrp2.xml")
 
 
@@ -53,9 +55,7 @@ SOLE_SITES = ("r_sole", "l_sole")
 GRIPPER_SITES = ("r_gripper", "l_gripper")
 
 
-def servo_command_ranges() -> "np.ndarray":
+def servo_command_ranges() -> np.ndarray:
     """(30, 2) command range [rad] of each servo, SERVO_JOINTS order (the MJCF's ctrlrange)."""
-    import numpy as np
-
     return np.array([[float(v) for v in a.get("ctrlrange").split()]
                      for a in _tree().find("actuator").iter("position")])
