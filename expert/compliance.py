@@ -80,7 +80,7 @@ class ComplianceCompensation:
 
     def update(self, tasks: dict[str, Task], imu_quaternion_wxyz: np.ndarray,
                contact_frames: list[str], dt: float) -> None:
-        if not self.enabled:
+        if not (self.enabled and self.integral_gains):
             return
         self.q_estimate = self.estimator.estimate(imu_quaternion_wxyz, contact_frames)
         self.estimate_robot.update_kinematics(self.q_estimate)
