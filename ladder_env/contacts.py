@@ -160,7 +160,9 @@ class ContactClassifier:
             if not shut:
                 grasped[hand] = ""
                 continue
-            grasped[hand] = bars[0] if bars else self.bar_in_cavity(data, hand)
+            # The bar through the cavity first (a clamp on a rung may brush a stringer), else a
+            # bar the clamp touches.
+            grasped[hand] = self.bar_in_cavity(data, hand) or (bars[0] if bars else "")
             if grasped[hand].startswith(RUNG_PREFIX):  # a held rung is reached, touching or not
                 index = LIMBS.index(hand)
                 levels[index] = max(levels[index], int(grasped[hand][len(RUNG_PREFIX):]))
