@@ -6,6 +6,7 @@ import numpy as np
 import pinocchio as pin
 
 from expert.robot_model import RobotModel
+from expert.tasks.frame_kinematics import ANGULAR, frame_drift_rows, frame_jacobian_rows
 from expert.tasks.task import Task
 from models.errors import ControllerError
 
@@ -39,11 +40,7 @@ class FrameOrientationTask(Task):
         return pin.log3(self.target @ current.T)[self.axes]
 
     def compute_jacobian(self, robot: RobotModel) -> np.ndarray:
-        jacobian = pin.getFrameJacobian(robot.model, robot.data, self.frame_id,
-                                        pin.LOCAL_WORLD_ALIGNED)
-        return jacobian[3:][self.axes]
+        return frame_jacobian_rows(robot, self.frame_id, ANGULAR, self.axes)
 
     def compute_drift(self, robot: RobotModel) -> np.ndarray:
-        acceleration = pin.getFrameClassicalAcceleration(robot.model, robot.data, self.frame_id,
-                                                         pin.LOCAL_WORLD_ALIGNED)
-        return acceleration.angular[self.axes]
+        return frame_drift_rows(robot, self.frame_id, ANGULAR, self.axes)

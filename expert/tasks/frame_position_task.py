@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import numpy as np
-import pinocchio as pin
 
 from expert.robot_model import RobotModel
+from expert.tasks.frame_kinematics import LINEAR, frame_drift_rows, frame_jacobian_rows
 from expert.tasks.task import Task
 from models.errors import ControllerError
 
@@ -37,11 +37,7 @@ class FramePositionTask(Task):
         return (self.target - robot.data.oMf[self.frame_id].translation)[self.axes]
 
     def compute_jacobian(self, robot: RobotModel) -> np.ndarray:
-        jacobian = pin.getFrameJacobian(robot.model, robot.data, self.frame_id,
-                                        pin.LOCAL_WORLD_ALIGNED)
-        return jacobian[:3][self.axes]
+        return frame_jacobian_rows(robot, self.frame_id, LINEAR, self.axes)
 
     def compute_drift(self, robot: RobotModel) -> np.ndarray:
-        acceleration = pin.getFrameClassicalAcceleration(robot.model, robot.data, self.frame_id,
-                                                         pin.LOCAL_WORLD_ALIGNED)
-        return acceleration.linear[self.axes]
+        return frame_drift_rows(robot, self.frame_id, LINEAR, self.axes)

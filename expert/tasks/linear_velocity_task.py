@@ -6,6 +6,7 @@ import numpy as np
 import pinocchio as pin
 
 from expert.robot_model import RobotModel
+from expert.tasks.frame_kinematics import LINEAR, frame_drift_rows, frame_jacobian_rows
 from expert.tasks.task import Task
 from models.errors import ControllerError
 
@@ -38,14 +39,10 @@ class FrameLinearVelocityTask(Task):
         return (self.target - velocity)[self.axes]
 
     def compute_jacobian(self, robot: RobotModel) -> np.ndarray:
-        jacobian = pin.getFrameJacobian(robot.model, robot.data, self.frame_id,
-                                        pin.LOCAL_WORLD_ALIGNED)
-        return jacobian[:3][self.axes]
+        return frame_jacobian_rows(robot, self.frame_id, LINEAR, self.axes)
 
     def compute_drift(self, robot: RobotModel) -> np.ndarray:
-        acceleration = pin.getFrameClassicalAcceleration(robot.model, robot.data, self.frame_id,
-                                                         pin.LOCAL_WORLD_ALIGNED)
-        return acceleration.linear[self.axes]
+        return frame_drift_rows(robot, self.frame_id, LINEAR, self.axes)
 
     def desired_acceleration(self, robot, jacobian, v):
         return self.stiffness * self.compute_error(robot)
