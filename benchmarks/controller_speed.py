@@ -5,7 +5,8 @@
 A tick is what the controller does every 5 ms: model update (kinematics, Jacobians, mass matrix,
 nonlinear effects, CoM), task and constraint assembly, and the proxsuite solve (warm-started),
 then integration into the model's configuration. Contacts: both soles flat on the floor (2), plus
-the right clamp on a bar (3), plus the left one (4); tasks: CoM, waist orientation, posture.
+the right clamp on a bar (3), plus the left one (4), and last 4 contacts with 10 collision pairs
+(distances from coal, all active); tasks: CoM, waist orientation, posture.
 The robot stands in LadderClimb-v0 and the controller runs in closed loop on it. Printed: median
 and 99th percentile [ms] of the tick, and of one ``mujoco.mj_step`` of the same scene (1 ms of
 physics; one control period is 5 of them), and their ratio. The seed paper reports about 1 ms
@@ -26,12 +27,21 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 import ladder_env  # noqa: E402,F401
+from expert.constraints import CollisionConstraint  # noqa: E402
 from expert.contacts import clamp_on_bar, sole_on_plane  # noqa: E402
 from expert.controller import Controller  # noqa: E402
 from expert.tasks import ComTask, FrameOrientationTask, PostureTask  # noqa: E402
 
 
-def tick_times(n_contacts: int, ticks: int) -> np.ndarray:
+# Collision pairs of a climbing stance: knees, shins and forearms against nearby rungs, the arms
+# against the stringers.
+COLLISION_PAIRS = [("r_knee_cover", "rung_2"), ("l_knee_cover", "rung_2"), ("r_shin", "rung_1"),
+                   ("l_shin", "rung_1"), ("r_forearm", "rung_4"), ("l_forearm", "rung_4"),
+                   ("r_forearm", "right_stringer"), ("l_forearm", "left_stringer"),
+                   ("r_upper_arm", "right_stringer"), ("l_upper_arm", "left_stringer")]
+
+
+def tick_times(n_contacts: int, ticks: int, with_collisions: bool = False) -> np.ndarray:
     env = gym.make("LadderClimb-v0")
     obs, _ = env.reset(seed=0)
     controller = Controller()
@@ -41,6 +51,10 @@ def tick_times(n_contacts: int, ticks: int) -> np.ndarray:
                 clamp_on_bar("right_hand", "r", 0.8), clamp_on_bar("left_hand", "l", 0.8)]
     for contact in contacts[:n_contacts]:
         controller.add_contact(contact)
+    if with_collisions:
+        # Influence distance 0.3 m: every pair is active, each tick computes all distances.
+        controller.qp.constraints.append(CollisionConstraint(
+            COLLISION_PAIRS, influence_m=0.3, security_m=0.005, ladder=env.unwrapped.ladder))
     controller.add_task("com", ComTask(robot, robot.data.com[0].copy(), weight=100.0))
     controller.add_task("waist", FrameOrientationTask(robot, "waist", np.eye(3), weight=10.0))
     controller.add_task("posture", PostureTask(robot, controller.q.copy(), weight=1.0))
@@ -73,11 +87,12 @@ def main() -> None:
     args = parser.parse_args()
     step = mj_step_times(args.ticks)
     step_median = np.median(step)
-    print(f"{'contacts':<10}{'tick median [ms]':>18}{'tick p99 [ms]':>15}"
+    print(f"{'contacts':<16}{'tick median [ms]':>18}{'tick p99 [ms]':>15}"
           f"{'mj_step median [ms]':>21}{'tick / mj_step':>16}")
-    for n in (2, 3, 4):
-        tick = tick_times(n, args.ticks)
-        print(f"{n:<10}{1e3 * np.median(tick):>18.3f}{1e3 * np.percentile(tick, 99):>15.3f}"
+    for n, collisions in ((2, False), (3, False), (4, False), (4, True)):
+        tick = tick_times(n, args.ticks, collisions)
+        label = f"{n} + {len(COLLISION_PAIRS)} pairs" if collisions else str(n)
+        print(f"{label:<16}{1e3 * np.median(tick):>18.3f}{1e3 * np.percentile(tick, 99):>15.3f}"
               f"{1e3 * step_median:>21.3f}{np.median(tick) / step_median:>16.1f}")
 
 

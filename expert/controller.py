@@ -16,7 +16,12 @@ import numpy as np
 import pinocchio as pin
 
 from expert.compliance import ComplianceCompensation
-from expert.constraints import ContactConstraint, DynamicsConstraint, JointLimitConstraint
+from expert.constraints import (
+    CollisionConstraint,
+    ContactConstraint,
+    DynamicsConstraint,
+    JointLimitConstraint,
+)
 from expert.contacts import Contact
 from expert.robot_model import RobotModel
 from expert.tasks import Task
@@ -150,6 +155,10 @@ class Controller:
             self.reset_standing(observation)
         start = time.perf_counter()
         self.robot.update(self.q, self.v)
+        jaws = sensed["joint_position"][self.robot.gripper_servos]
+        for constraint in self.qp.constraints:
+            if isinstance(constraint, CollisionConstraint):  # its jaw geoms, at the sensed angles
+                constraint.geometry.set_jaw_angles(jaws)
         for force_control in self.force_controls:
             force_control.update(sensed)
         soles = [c.frame for c in self.qp.contacts.values() if c.kind.startswith("sole")]

@@ -227,29 +227,19 @@ def test_rows_are_velocity_dampers(robot, on_ladder):
     assert constraint.compute_rows(context).A.shape == (0, robot.nv + 7)
 
 
-def timing_us(robot, on_ladder, n=200):
-    """Mean assembly time [us] of 10 pairs, about half of them active."""
-    import time
-
-    ladder, q, stance = on_ladder
-    k = stance.right_foot + 1
-    pairs = [(g, f"rung_{k}") for g in ("r_shin", "r_knee_cover", "r_thigh", "r_ankle",
-                                        "r_sole")]
-    pairs += [(g, f"rung_{stance.left_hand - 1}") for g in ("l_forearm", "l_upper_arm")]
-    pairs += [("chest", "left_stringer"), ("chest", "right_stringer"), ("head", "rung_9")]
-    constraint = CollisionConstraint(pairs, influence_m=0.05, ladder=ladder)
-    robot.update(q, np.zeros(robot.nv))
-    context = type("Context", (), {"robot": robot, "dt": 0.005, "n_x": robot.nv})()
-    start = time.perf_counter()
-    for _ in range(n):
-        rows = constraint.compute_rows(context)
-    return (time.perf_counter() - start) / n * 1e6, rows.A.shape[0]
-
-
-def test_assembly_time(robot, on_ladder):
-    microseconds, n_rows = timing_us(robot, on_ladder)
-    print(f"10 pairs, {n_rows} rows: {microseconds:.0f} us")
-    assert microseconds < 5000
+def test_controller_places_the_jaw_geoms_at_the_sensed_angles():
+    env = gym.make("LadderMount-v0")
+    obs, info = env.reset(seed=0)
+    controller = Controller()
+    stand(controller, obs)
+    constraint = CollisionConstraint([("r_palm", "rung_4")], ladder=info["ladder"])
+    controller.qp.constraints.append(constraint)
+    constraint.geometry.set_jaw_angles([1.6, 1.6])
+    controller.step(obs)
+    sensed = obs[env.unwrapped.observation_structure["joint_position"]]
+    jaws = sensed[controller.robot.gripper_servos]
+    np.testing.assert_allclose(constraint.geometry.jaw_angles, jaws)
+    env.close()
 
 
 # -- closed loop --------------------------------------------------------------------------------
