@@ -75,6 +75,30 @@ class QPContext:
         return forces
 
 
+def _split_rows(rows: list, nv: int, n_x: int):
+    """Stacks constraint rows into proxsuite's (A, b) equalities, (C, l, u) inequalities and
+    (l_box, u_box) bounds: lambda >= 0, and every row on one variable alone (the joint-limit
+    dampers) becomes a bound, which the solver handles far more cheaply than a row."""
+    A_all = np.vstack([r.A for r in rows]) if rows else np.zeros((0, n_x))
+    lower = np.concatenate([r.lower for r in rows]) if rows else np.zeros(0)
+    upper = np.concatenate([r.upper for r in rows]) if rows else np.zeros(0)
+    l_box = np.concatenate([np.full(nv, -INFINITY), np.zeros(n_x - nv)])  # lambda >= 0
+    u_box = np.full(n_x, INFINITY)
+    nonzero = A_all != 0.0
+    single = nonzero.sum(axis=1) == 1
+    variable = nonzero[single].argmax(axis=1)
+    coefficient = A_all[single, variable]
+    bound_low, bound_up = lower[single] / coefficient, upper[single] / coefficient
+    flip = coefficient < 0
+    bound_low[flip], bound_up[flip] = bound_up[flip], bound_low[flip]
+    np.maximum.at(l_box, variable, bound_low)
+    np.minimum.at(u_box, variable, bound_up)
+    equal = ~single & (lower == upper)
+    inequal = ~single & (lower != upper)
+    return (A_all[equal], lower[equal], A_all[inequal], lower[inequal], upper[inequal],
+            l_box, u_box)
+
+
 class QPStatus(enum.Enum):
     SOLVED = "solved"
     FAILED = "failed"  # not solved (infeasible, or out of iterations): the caller falls back
@@ -141,10 +165,9 @@ class WholeBodyQP:
             raise ControllerError(f"no {kind} named {name!r}; {kind}s: {sorted(table)}") from None
 
     # -- solving ------------------------------------------------------------------------------
-    def solve(self) -> QPSolution:
-        """Solves the QP at the model's last update(); never raises on a failed solve."""
+    def _objective(self, context: QPContext) -> tuple[np.ndarray, np.ndarray]:
+        """(H, g) over x: the tasks' objectives plus the regularizations."""
         robot = self.robot
-        context = QPContext(robot, list(self.contacts.values()), self.dt)
         nv, n_x = robot.nv, context.n_x
         H = np.zeros((n_x, n_x))
         g = np.zeros(n_x)
@@ -154,28 +177,16 @@ class WholeBodyQP:
             g[:nv] += objective.c
         H[np.arange(nv), np.arange(nv)] += self.acceleration_weight
         H[np.arange(nv, n_x), np.arange(nv, n_x)] += self.lambda_weight
-        rows = [c.compute_rows(context) for c in self.constraints]
-        A_all = np.vstack([r.A for r in rows]) if rows else np.zeros((0, n_x))
-        lower = np.concatenate([r.lower for r in rows]) if rows else np.zeros(0)
-        upper = np.concatenate([r.upper for r in rows]) if rows else np.zeros(0)
-        l_box = np.concatenate([np.full(nv, -INFINITY), np.zeros(n_x - nv)])  # lambda >= 0
-        u_box = np.full(n_x, INFINITY)
-        # Rows on one variable alone (joint-limit dampers) are the solver's cheap box bounds.
-        nonzero = A_all != 0.0
-        single = nonzero.sum(axis=1) == 1
-        variable = nonzero[single].argmax(axis=1)
-        coefficient = A_all[single, variable]
-        bound_low, bound_up = lower[single] / coefficient, upper[single] / coefficient
-        flip = coefficient < 0
-        bound_low[flip], bound_up[flip] = bound_up[flip], bound_low[flip]
-        np.maximum.at(l_box, variable, bound_low)
-        np.minimum.at(u_box, variable, bound_up)
-        general = ~single
-        equal = general & (lower == upper)
-        inequal = general & (lower != upper)
-        A, b = A_all[equal], lower[equal]
-        C, l, u = A_all[inequal], lower[inequal], upper[inequal]
+        return H, g
 
+    def solve(self) -> QPSolution:
+        """Solves the QP at the model's last update(); never raises on a failed solve."""
+        robot = self.robot
+        context = QPContext(robot, list(self.contacts.values()), self.dt)
+        nv, n_x = robot.nv, context.n_x
+        H, g = self._objective(context)
+        A, b, C, l, u, l_box, u_box = _split_rows(
+            [c.compute_rows(context) for c in self.constraints], nv, n_x)
         if np.any(l > u) or np.any(l_box > u_box):
             # proxsuite reports such rows as solved while breaking them: no solution exists.
             return QPSolution(QPStatus.FAILED, np.zeros(nv), np.zeros(n_x - nv),
