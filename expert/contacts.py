@@ -71,6 +71,11 @@ class Contact:
     def n_lambda(self) -> int:
         return self.points.shape[0] * self.n_edges
 
+    @property
+    def edges_local(self) -> np.ndarray:
+        """(k, n_edges, 3) the cones' unit edges in the contact frame."""
+        return self._edges_local
+
     def cone_edges(self, rotation_frame_to_world: np.ndarray) -> np.ndarray:
         """(k, n_edges, 3) unit edges of each point's cone [-], world frame."""
         return self._edges_local @ rotation_frame_to_world.T

@@ -1,0 +1,587 @@
+"""Posture generator (seed paper, II-A/II-B): a statically stable posture for one stance.
+
+Given the contacts of one stance, :func:`generate_posture` seeks a configuration q and contact
+forces lambda (cone-edge weights) such that
+
+* each contact frame meets its contact model (seed paper II-A):
+    - "fixed": the frame's placement equals the target (6 equalities);
+    - "planar": the frame's z axis along the plane's normal N (2), its origin on the plane (1),
+      free in yaw, its origin inside a rectangle of the plane (4 inequalities);
+    - "cylindrical": a point of the frame on the bar's axis (2), the frame's bar axis along the
+      bar's axis T (2), free to rotate about the bar and to slide along it within
+      [w_min, w_max] (2 inequalities);
+* static equilibrium with torque bounds: tau = g(q) - sum_c J_c(q)^T W_c lambda_c with the
+  free-flyer rows of tau zero and |tau_actuated| <= effortLimit (J_c the contact frame's LOCAL
+  Jacobian, W_c the contact's ``wrench_basis``: forces in the friction cones, lambda >= 0);
+* joint limits; clearances between chosen (robot geom, ladder geom) pairs >= their margins;
+
+while minimizing w_q ||q - q_ref||^2 + w_f ||lambda||^2 + w_t sum_p (M . (r_p x F_p))^2, the
+last term the clamp-motor torque of each clamp contact's jaw points (seed paper's C_i).
+
+Method: a sequential QP. Each iteration linearizes everything at (q_k, lambda_k) and solves one
+proxsuite QP in x = (dq [tangent, nv], lambda [N]):
+
+* contact rows: value + A dq within [lower, upper] (hard; while a contact error is larger than
+  the step limit allows, those rows go into the cost with a large weight instead, so that the QP
+  stays feasible far from the solution);
+* equilibrium: the static torque S(q, lambda) = g(q) - sum J^T W lambda is linear in lambda and
+  nonlinear in q. Its linearization is S(q_k + dq, lambda) ~ g(q_k) - sum J^T W lambda
+  + dS/dq(q_k, lambda_k) dq, with dS/dq from pinocchio's ``computeStaticTorqueDerivatives``
+  called with the contact wrenches W lambda_k as external forces held constant in each joint's
+  LOCAL frame -- exactly our model, whose cone edges are fixed in the contact frames. (The
+  neglected term is the product dq x (lambda - lambda_k).)
+* clearances: d + n^T J_p dq >= margin, with coal's signed distance d, its normal n (ladder to
+  robot) and J_p the Jacobian of the robot witness point;
+* bounds: joint limits and a step limit on dq; lambda >= 0.
+
+Convergence: every residual (contacts [m, rad], free-flyer equilibrium [N, N m], torque-limit
+excess [N m], clearance deficit [m], step size) below ``tolerance``. This module never imports
+mujoco.
+
+Frames and units: world frame z up; lengths in m, angles in rad, forces in N, torques in N m.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+import proxsuite
+
+from expert.collision_geometry import CollisionGeometry
+from expert.contacts import Contact
+from expert.robot_model import RobotModel
+from models.errors import ControllerError
+from models.hrp2 import gripper as clamp
+
+__all__ = [
+    "CONTACT_MODELS",
+    "ClearancePair",
+    "ContactTarget",
+    "PostureProblem",
+    "PostureResult",
+    "PostureWeights",
+    "clearance_pairs_for",
+    "generate_posture",
+    "jaw_motor_torque",
+    "static_torque",
+]
+
+CONTACT_MODELS = ("fixed", "planar", "cylindrical")
+# The jaw's hinge in the clamp frame (the gripper site, at GRIP_SITE_Z in the hand frame, axes
+# parallel to the hand's); the motor axis is the clamp frame's -y axis.
+JAW_HINGE_IN_CLAMP_M = np.array([clamp.JAW_HINGE_X, 0.0, clamp.JAW_HINGE_Z - clamp.GRIP_SITE_Z])
+JAW_MOTOR_AXIS_IN_CLAMP = np.array([0.0, -1.0, 0.0])
+QP_INFINITY = 1e20
+
+
+@dataclass
+class ContactTarget:
+    """One contact of the stance, its world target and its contact model.
+
+    Attributes:
+        contact: the :class:`Contact` (frame, points, cones).
+        model: "fixed", "planar" or "cylindrical".
+        placement: world placement of the environment's surface frame [T, B, N columns]:
+            fixed: the target placement of the contact frame itself;
+            planar: origin on the plane, N (z column) the plane's normal, T/B spanning it;
+            cylindrical: origin on the bar's axis, T (x column) along the bar.
+        rectangle: planar only: (t_min, t_max, b_min, b_max) [m], where the frame's origin may
+            lie, in the plane's (T, B) coordinates from its origin.
+        slide_range: cylindrical only: (w_min, w_max) [m] of the frame point along T.
+        point_in_frame: cylindrical only: (3,) the frame's point [m] held on the bar's axis.
+        bar_axis_in_frame: cylindrical only: (3,) the frame's axis held along the bar's.
+    """
+
+    contact: Contact
+    model: str
+    placement: pin.SE3
+    rectangle: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    slide_range: tuple[float, float] = (0.0, 0.0)
+    point_in_frame: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    bar_axis_in_frame: np.ndarray = field(default_factory=lambda: np.array([0.0, 1.0, 0.0]))
+
+    def __post_init__(self) -> None:
+        if self.model not in CONTACT_MODELS:
+            raise ControllerError(f"contact {self.contact.name}: model {self.model!r}; "
+                                  f"allowed: {CONTACT_MODELS}")
+        if not isinstance(self.placement, pin.SE3):
+            raise ControllerError(f"contact {self.contact.name}: placement must be a pin.SE3")
+        self.point_in_frame = np.asarray(self.point_in_frame, dtype=float).reshape(3)
+        axis = np.asarray(self.bar_axis_in_frame, dtype=float).reshape(3)
+        if not np.isclose(np.linalg.norm(axis), 1.0, atol=1e-6):
+            raise ControllerError(f"contact {self.contact.name}: bar_axis_in_frame not unit")
+        self.bar_axis_in_frame = axis
+        t_min, t_max, b_min, b_max = self.rectangle
+        w_min, w_max = self.slide_range
+        if t_min > t_max or b_min > b_max or w_min > w_max:
+            raise ControllerError(f"contact {self.contact.name}: empty rectangle or slide range")
+
+
+@dataclass(frozen=True)
+class ClearancePair:
+    """A (robot geom, other geom) pair kept at least ``margin_m`` [m] apart."""
+
+    robot_geom: str
+    other_geom: str
+    margin_m: float = 0.01
+
+
+@dataclass
+class PostureWeights:
+    """Cost weights. posture: per rad^2 of joint error; base: per m^2/rad^2 of free-flyer
+    error; force: per N^2 of lambda; clamp_torque: per (N m)^2 of jaw-point motor torque;
+    damping: per unit^2 of dq (Levenberg damping, no effect on the solution); contact_penalty:
+    per m^2/rad^2 of contact error while the contacts are far (penalty mode)."""
+
+    posture: float = 1.0
+    base: float = 1e-3
+    force: float = 1e-6
+    clamp_torque: float = 0.0
+    damping: float = 1e-3
+    contact_penalty: float = 1e4
+
+
+@dataclass
+class PostureProblem:
+    """One stance's posture problem.
+
+    Attributes:
+        robot: the rigid model (``RobotModel.load()``).
+        contacts: the stance's contacts with their targets and models.
+        q_ref: (nq,) the reference posture.
+        weights: the cost weights.
+        collision: the collision geometry (with its ladder) for the clearance pairs, or None.
+        clearance_pairs: the pairs to keep apart (need ``collision``).
+        clearance_activation_m: pairs farther than margin + this are left out of an iteration.
+        max_step: largest |dq| component per iteration [rad or m].
+        max_iterations / tolerance: the stopping rule.
+    """
+
+    robot: RobotModel
+    contacts: list[ContactTarget]
+    q_ref: np.ndarray
+    weights: PostureWeights = field(default_factory=PostureWeights)
+    collision: CollisionGeometry | None = None
+    clearance_pairs: list[ClearancePair] = field(default_factory=list)
+    clearance_activation_m: float = 0.08
+    max_step: float = 0.1
+    max_iterations: int = 200
+    tolerance: float = 1e-4
+
+
+@dataclass
+class PostureResult:
+    """The generator's answer.
+
+    Attributes:
+        q: (nq,) the posture.
+        forces: per contact name, the (k, 3) point forces [N] in WORLD axes (F_p = G lambda).
+        lambdas: per contact name, the cone-edge weights (n_lambda,).
+        status: "converged" or "not_converged: <residual> = <value>, ..." (every residual
+            above tolerance, worst first; units differ: m, rad, N, N m).
+        residuals: per residual name, its final value.
+        tau: (nv,) the static torque g - J^T f of the posture [N, N m] (free flyer first).
+        iterations: SQP iterations made; solve_time_ms: wall time [ms].
+    """
+
+    q: np.ndarray
+    forces: dict[str, np.ndarray]
+    lambdas: dict[str, np.ndarray]
+    status: str
+    residuals: dict[str, float]
+    tau: np.ndarray
+    iterations: int
+    solve_time_ms: float
+
+    @property
+    def converged(self) -> bool:
+        return self.status == "converged"
+
+
+# -- contact rows --------------------------------------------------------------------------------
+
+@dataclass
+class _Rows:
+    """Linear rows ``lower <= value + jacobian @ dq <= upper`` (equalities: lower == upper)."""
+
+    jacobian: np.ndarray  # (m, nv)
+    value: np.ndarray  # (m,)
+    lower: np.ndarray
+    upper: np.ndarray
+
+    def violation(self) -> np.ndarray:
+        return np.maximum(self.lower - self.value, 0.0) + np.maximum(self.value - self.upper, 0.0)
+
+
+def _frame_jacobian_world(robot: RobotModel, frame: int) -> np.ndarray:
+    """(6, nv) frame Jacobian, LOCAL_WORLD_ALIGNED (linear velocity of the frame's origin)."""
+    return pin.getFrameJacobian(robot.model, robot.data, frame, pin.LOCAL_WORLD_ALIGNED)
+
+
+def _alignment_rows(axis_world: np.ndarray, directions: list[np.ndarray],
+                    angular_jacobian: np.ndarray) -> tuple[list, list]:
+    """Rows of a . d = 0 for each d: d(a . d) = (a x d) . omega."""
+    return ([np.cross(axis_world, d) @ angular_jacobian for d in directions],
+            [axis_world @ d for d in directions])
+
+
+def _contact_rows(robot: RobotModel, target: ContactTarget) -> _Rows:
+    frame = robot.frame_id(target.contact.frame)
+    placement = robot.data.oMf[frame]
+    surface = target.placement
+    T, B, N = surface.rotation.T
+    jacobian = _frame_jacobian_world(robot, frame)
+    if target.model == "fixed":
+        error = surface.actInv(placement)
+        local = pin.getFrameJacobian(robot.model, robot.data, frame, pin.LOCAL)
+        rows = pin.Jlog6(error) @ local
+        value = pin.log6(error).vector
+        zeros = np.zeros(6)
+        return _Rows(rows, value, zeros, zeros)
+    if target.model == "planar":
+        z_axis = placement.rotation[:, 2]
+        rows, values = _alignment_rows(z_axis, [T, B], jacobian[3:])
+        offset = placement.translation - surface.translation
+        for direction in (N, T, B):
+            rows.append(direction @ jacobian[:3])
+            values.append(direction @ offset)
+        t_min, t_max, b_min, b_max = target.rectangle
+        return _Rows(np.array(rows), np.array(values), np.array([0, 0, 0, t_min, b_min]),
+                     np.array([0, 0, 0, t_max, b_max]))
+    # cylindrical
+    point_offset = placement.rotation @ target.point_in_frame
+    point = placement.translation + point_offset
+    point_jacobian = jacobian[:3] - pin.skew(point_offset) @ jacobian[3:]
+    axis = placement.rotation @ target.bar_axis_in_frame
+    rows, values = _alignment_rows(axis, [B, N], jacobian[3:])
+    offset = point - surface.translation
+    for direction in (B, N, T):
+        rows.append(direction @ point_jacobian)
+        values.append(direction @ offset)
+    w_min, w_max = target.slide_range
+    return _Rows(np.array(rows), np.array(values), np.array([0, 0, 0, 0, w_min]),
+                 np.array([0, 0, 0, 0, w_max]))
+
+
+# -- equilibrium ---------------------------------------------------------------------------------
+
+def _external_forces(robot: RobotModel, targets: list[ContactTarget],
+                     lambdas: list[np.ndarray]) -> list[pin.Force]:
+    """Per joint, the contacts' wrenches W lambda expressed in the joint's LOCAL frame."""
+    model = robot.model
+    fext = [pin.Force.Zero() for _ in range(model.njoints)]
+    for target, lam in zip(targets, lambdas):
+        frame = model.frames[robot.frame_id(target.contact.frame)]
+        wrench_frame = pin.Force(target.contact.wrench_basis @ lam)
+        fext[frame.parentJoint] += frame.placement.act(wrench_frame)
+    return fext
+
+
+def static_torque(robot: RobotModel, q: np.ndarray, targets: list[ContactTarget],
+                  lambdas: list[np.ndarray]) -> np.ndarray:
+    """(nv,) g(q) - sum J_c^T W_c lambda_c [N, N m]: zero free-flyer rows mean equilibrium."""
+    fext = _external_forces(robot, targets, lambdas)
+    return pin.computeStaticTorque(robot.model, robot.data, q, fext).copy()
+
+
+def _contact_force_maps(robot: RobotModel, targets: list[ContactTarget]) -> np.ndarray:
+    """(nv, n_lambda) generalized force of lambda: [J_c,local^T W_c ...] (kinematics current)."""
+    blocks = []
+    for target in targets:
+        frame = robot.frame_id(target.contact.frame)
+        local = pin.getFrameJacobian(robot.model, robot.data, frame, pin.LOCAL)
+        blocks.append(local.T @ target.contact.wrench_basis)
+    return np.hstack(blocks) if blocks else np.zeros((robot.nv, 0))
+
+
+# -- clamp motor torque --------------------------------------------------------------------------
+
+def _jaw_points(contact: Contact) -> np.ndarray:
+    """Indices of the clamp contact's points on the moving jaw (the lip, below the centre)."""
+    return np.flatnonzero(contact.points[:, 2] < -1e-9)
+
+
+def _jaw_torque_rows(contact: Contact) -> np.ndarray:
+    """(n_jaw_points, n_lambda): row p maps lambda to M . (r_p x F_p) [N m], clamp frame."""
+    edges = contact.edges_local  # (k, n_edges, 3), fixed in the clamp frame
+    rows = []
+    for p in _jaw_points(contact):
+        lever = contact.points[p] - JAW_HINGE_IN_CLAMP_M
+        row = np.zeros(contact.n_lambda)
+        # M . (r x F) = F . (M x r), F = sum_e edge_e lambda_e
+        row[p * contact.n_edges:(p + 1) * contact.n_edges] = (
+            edges[p] @ np.cross(JAW_MOTOR_AXIS_IN_CLAMP, lever))
+        rows.append(row)
+    return np.array(rows).reshape(-1, contact.n_lambda)
+
+
+def jaw_motor_torque(contact: Contact, lam: np.ndarray) -> float:
+    """The jaw motor's torque [N m] (positive opens): sum over the jaw's points of
+    M . (r_p x F_p), r_p from the jaw hinge, M the clamp frame's -y axis."""
+    if contact.kind != "clamp_on_bar":
+        return 0.0
+    return float(np.sum(_jaw_torque_rows(contact) @ lam))
+
+
+# -- clearances ----------------------------------------------------------------------------------
+
+def clearance_pairs_for(collision: CollisionGeometry, targets: list[ContactTarget],
+                        margin_m: float = 0.01) -> list[ClearancePair]:
+    """Every robot geom against every ladder geom, except each contact's own pairs: a sole's
+    geom (``r_sole``/``l_sole``) with the bar it stands on, and a clamp's palm, walls and jaw
+    with the bar it holds (the cylindrical contact already puts that bar inside the cavity; a
+    shut clamp could only reach it through its walls). The bar a contact holds is the ladder
+    geom nearest to its target's origin."""
+    own: dict[str, set[str]] = {}
+    for target in targets:
+        if not collision.ladder_names:
+            break
+        surface = min(collision.ladder_names, key=lambda name: collision.point_distance(
+            target.placement.translation, name, None).distance)
+        side = target.contact.frame[0]
+        if target.contact.kind == "clamp_on_bar":
+            geoms = {f"{side}_palm", f"{side}_clamp_wall_front", f"{side}_clamp_wall_back",
+                     f"{side}_clamp_jaw"}
+        else:
+            geoms = {f"{side}_sole"}
+        own.setdefault(surface, set()).update(geoms)
+    return [ClearancePair(robot_geom, ladder_geom, margin_m)
+            for robot_geom in collision.robot_names for ladder_geom in collision.ladder_names
+            if robot_geom not in own.get(ladder_geom, ())]
+
+
+def _clearance_rows(problem: PostureProblem, activation_m: float) -> tuple[_Rows, list[float]]:
+    """Rows d + n^T J_p dq >= margin for the pairs within margin + activation; and every
+    listed pair's deficit max(margin - d, 0)."""
+    robot, collision = problem.robot, problem.collision
+    rows, values, lower, deficits = [], [], [], []
+    for pair in problem.clearance_pairs:
+        result = collision.distance(robot.data, pair.robot_geom, pair.other_geom)
+        deficits.append(max(pair.margin_m - result.distance, 0.0))
+        if result.distance > pair.margin_m + activation_m:
+            continue
+        joint = collision.parent_joint(pair.robot_geom)
+        jacobian = pin.getJointJacobian(robot.model, robot.data, joint, pin.LOCAL_WORLD_ALIGNED)
+        lever = result.point - robot.data.oMi[joint].translation
+        point_jacobian = jacobian[:3] - pin.skew(lever) @ jacobian[3:]
+        rows.append(result.normal @ point_jacobian)
+        values.append(result.distance)
+        lower.append(pair.margin_m)
+    nv = robot.nv
+    return (_Rows(np.array(rows).reshape(-1, nv), np.array(values), np.array(lower),
+                  np.full(len(rows), np.inf)), deficits)
+
+
+# -- the SQP -------------------------------------------------------------------------------------
+
+def _check_problem(problem: PostureProblem, q_init: np.ndarray) -> None:
+    robot = problem.robot
+    for name, vector in (("q_init", q_init), ("q_ref", problem.q_ref)):
+        vector = np.asarray(vector, dtype=float)
+        if vector.shape != (robot.nq,) or not np.all(np.isfinite(vector)):
+            raise ControllerError(f"{name} must be {robot.nq} finite values, got shape "
+                                  f"{vector.shape}")
+    if not problem.contacts:
+        raise ControllerError("a posture problem needs at least one contact")
+    names = [t.contact.name for t in problem.contacts]
+    if len(set(names)) != len(names):
+        raise ControllerError(f"contact names must be unique, got {names}")
+    for target in problem.contacts:
+        robot.frame_id(target.contact.frame)  # raises on an unknown frame
+    if problem.clearance_pairs and problem.collision is None:
+        raise ControllerError("clearance pairs need a CollisionGeometry")
+    for pair in problem.clearance_pairs:
+        problem.collision.check_name(pair.robot_geom, robot_only=True)
+        problem.collision.check_name(pair.other_geom)
+    w = problem.weights
+    if min(w.posture, w.base, w.force, w.clamp_torque, w.damping, w.contact_penalty) < 0:
+        raise ControllerError(f"weights must be >= 0, got {w}")
+    if not (problem.max_step > 0 and problem.max_iterations >= 1 and problem.tolerance > 0):
+        raise ControllerError("max_step and tolerance must be > 0, max_iterations >= 1")
+
+
+def _update_kinematics(robot: RobotModel, q: np.ndarray) -> None:
+    pin.computeJointJacobians(robot.model, robot.data, q)  # also the joint placements
+    pin.updateFramePlacements(robot.model, robot.data)
+
+
+def _split(lam: np.ndarray, targets: list[ContactTarget]) -> list[np.ndarray]:
+    sizes = np.cumsum([t.contact.n_lambda for t in targets])[:-1]
+    return np.split(lam, sizes)
+
+
+def _residuals(problem: PostureProblem, q: np.ndarray, lam: np.ndarray,
+               step: float) -> tuple[dict[str, float], np.ndarray]:
+    """The residuals at (q, lambda) [m, rad, N, N m] and the static torque."""
+    robot, targets = problem.robot, problem.contacts
+    _update_kinematics(robot, q)
+    residuals = {}
+    for target in targets:
+        residuals[f"contact:{target.contact.name}"] = float(
+            np.max(_contact_rows(robot, target).violation()))
+    tau = static_torque(robot, q, targets, _split(lam, targets))
+    residuals["equilibrium"] = float(np.max(np.abs(tau[:6])))
+    effort = robot.model.effortLimit[6:]
+    residuals["torque_limit"] = float(max(np.max(np.abs(tau[6:]) - effort), 0.0))
+    if problem.clearance_pairs:
+        _update_kinematics(robot, q)
+        _, deficits = _clearance_rows(problem, 0.0)
+        residuals["clearance"] = float(max(deficits))
+    model = robot.model
+    residuals["joint_limit"] = float(max(np.max(model.lowerPositionLimit[7:] - q[7:]),
+                                         np.max(q[7:] - model.upperPositionLimit[7:]), 0.0))
+    residuals["step"] = step
+    return residuals, tau
+
+
+def _qp_step(problem: PostureProblem, q: np.ndarray, lam: np.ndarray, penalty_only: bool = False
+             ) -> tuple[np.ndarray, np.ndarray] | None:
+    """One linearized QP at (q, lambda): returns (dq, new lambda), or None if it failed.
+    ``penalty_only`` puts every contact's rows in the cost (a QP that is always feasible but
+    for the equilibrium and clearance rows)."""
+    robot, targets, w = problem.robot, problem.contacts, problem.weights
+    model, nv = robot.model, robot.nv
+    n_lambda = lam.size
+    n = nv + n_lambda
+    _update_kinematics(robot, q)
+
+    # Cost 1/2 x^T H x + g^T x (the factor 2 of squares folded in).
+    H = np.zeros((n, n))
+    g = np.zeros(n)
+    posture_weight = np.concatenate([np.full(6, w.base), np.full(nv - 6, w.posture)])
+    posture_error = pin.difference(model, q, problem.q_ref)
+    H[:nv, :nv] += np.diag(posture_weight + w.damping)
+    g[:nv] -= posture_weight * posture_error
+    H[nv:, nv:] += w.force * np.eye(n_lambda)
+    start = nv
+    for target in targets:
+        size = target.contact.n_lambda
+        if target.contact.kind == "clamp_on_bar" and w.clamp_torque > 0:
+            rows = _jaw_torque_rows(target.contact)
+            H[start:start + size, start:start + size] += w.clamp_torque * rows.T @ rows
+        start += size
+
+    # Contacts: hard rows when the step limit can reach them, else penalties.
+    eq_rows, eq_rhs, in_rows, in_lower, in_upper = [], [], [], [], []
+    reach = 0.5 * problem.max_step
+    for target in targets:
+        rows = _contact_rows(robot, target)
+        lower, upper = rows.lower - rows.value, rows.upper - rows.value
+        if penalty_only or np.max(rows.violation()) > reach:
+            # Penalty: w_c ||A dq - r||^2 on the violated rows, r the move back into range.
+            wanted = np.clip(rows.value, rows.lower, rows.upper) - rows.value
+            active = rows.violation() > 0
+            A = rows.jacobian[active]
+            H[:nv, :nv] += w.contact_penalty * A.T @ A
+            g[:nv] -= w.contact_penalty * A.T @ wanted[active]
+            continue
+        for row, lo, hi in zip(rows.jacobian, lower, upper):
+            full = np.concatenate([row, np.zeros(n_lambda)])
+            if lo == hi:
+                eq_rows.append(full)
+                eq_rhs.append(lo)
+            else:
+                in_rows.append(full)
+                in_lower.append(lo)
+                in_upper.append(hi)
+
+    # Static equilibrium: g + D dq - F lambda = [0; tau], |tau| <= effort.
+    fext = _external_forces(robot, targets, _split(lam, targets))
+    gravity = pin.computeGeneralizedGravity(model, robot.data, q).copy()
+    derivative = pin.computeStaticTorqueDerivatives(model, robot.data, q, fext).copy()
+    _update_kinematics(robot, q)
+    force_map = _contact_force_maps(robot, targets)
+    equilibrium = np.hstack([derivative, -force_map])
+    eq_rows += list(equilibrium[:6])
+    eq_rhs += list(-gravity[:6])
+    effort = model.effortLimit[6:]
+    in_rows += list(equilibrium[6:])
+    in_lower += list(-effort - gravity[6:])
+    in_upper += list(effort - gravity[6:])
+
+    # Clearances.
+    if problem.clearance_pairs:
+        rows, _ = _clearance_rows(problem, problem.clearance_activation_m)
+        for row, value, margin in zip(rows.jacobian, rows.value, rows.lower):
+            in_rows.append(np.concatenate([row, np.zeros(n_lambda)]))
+            in_lower.append(min(margin - value, reach))
+            in_upper.append(QP_INFINITY)
+
+    # Bounds: step limit and joint limits on dq (revolute joints: q index = v index + 1);
+    # lambda >= 0.
+    lower = np.concatenate([np.full(nv, -problem.max_step), np.zeros(n_lambda)])
+    upper = np.concatenate([np.full(nv, problem.max_step), np.full(n_lambda, QP_INFINITY)])
+    lower[6:nv] = np.maximum(lower[6:nv], model.lowerPositionLimit[7:] - q[7:])
+    upper[6:nv] = np.minimum(upper[6:nv], model.upperPositionLimit[7:] - q[7:])
+    lower[6:nv] = np.minimum(lower[6:nv], 0.0)  # a joint outside its range may move back
+    upper[6:nv] = np.maximum(upper[6:nv], 0.0)
+
+    A = np.array(eq_rows).reshape(-1, n)
+    C = np.array(in_rows).reshape(-1, n)
+    qp = proxsuite.proxqp.dense.QP(n, A.shape[0], C.shape[0], True)
+    qp.settings.eps_abs = 1e-9
+    qp.settings.max_iter = 10000
+    qp.settings.verbose = False
+    qp.init(H, g, A, np.array(eq_rhs), C, np.array(in_lower), np.array(in_upper), lower, upper)
+    qp.solve()
+    if qp.results.info.status != proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED:
+        return None
+    x = qp.results.x
+    return x[:nv].copy(), np.maximum(x[nv:], 0.0)
+
+
+def generate_posture(problem: PostureProblem, q_init: np.ndarray) -> PostureResult:
+    """Solves ``problem`` from ``q_init`` (nq,) by SQP; see the module's docstring.
+
+    Never raises on non-convergence (the status says so and names the worst residual).
+
+    Raises:
+        ControllerError: on bad input (shapes, unknown frames or geoms, negative weights).
+    """
+    q_init = np.asarray(q_init, dtype=float)
+    _check_problem(problem, q_init)
+    started = time.perf_counter()
+    robot, targets = problem.robot, problem.contacts
+    q = pin.normalize(robot.model, q_init.copy())
+    lam = np.zeros(sum(t.contact.n_lambda for t in targets))
+    step = np.inf
+    failure = ""
+    iterations = 0
+    for iterations in range(1, problem.max_iterations + 1):
+        solution = _qp_step(problem, q, lam)
+        if solution is None:  # the linearized contacts conflict with the bounds: relax them
+            solution = _qp_step(problem, q, lam, penalty_only=True)
+        if solution is None:
+            failure = "qp_failed"
+            break
+        dq, lam = solution
+        q = pin.integrate(robot.model, q, dq)
+        step = float(np.max(np.abs(dq)))
+        residuals, _ = _residuals(problem, q, lam, step)
+        if max(residuals.values()) < problem.tolerance:
+            break
+    residuals, tau = _residuals(problem, q, lam, step)
+    worst = max(residuals, key=residuals.get)
+    if failure:
+        status = f"not_converged: {failure} at iteration {iterations}; worst residual " \
+                 f"{worst} = {residuals[worst]:.3g}"
+    elif residuals[worst] < problem.tolerance:
+        status = "converged"
+    else:  # every residual above tolerance, the worst first
+        failing = sorted((k for k, v in residuals.items() if v >= problem.tolerance),
+                         key=residuals.get, reverse=True)
+        status = "not_converged: " + ", ".join(f"{k} = {residuals[k]:.3g}" for k in failing)
+    _update_kinematics(robot, q)
+    forces, lambdas = {}, {}
+    for target, part in zip(targets, _split(lam, targets)):
+        rotation = robot.data.oMf[robot.frame_id(target.contact.frame)].rotation
+        edges = target.contact.cone_edges(rotation)  # (k, n_edges, 3) world
+        forces[target.contact.name] = np.einsum("kej,ke->kj", edges,
+                                                part.reshape(edges.shape[:2]))
+        lambdas[target.contact.name] = part
+    return PostureResult(q=q, forces=forces, lambdas=lambdas, status=status,
+                         residuals=residuals, tau=tau, iterations=iterations,
+                         solve_time_ms=1e3 * (time.perf_counter() - started))
