@@ -523,7 +523,10 @@ def _qp_step(problem: PostureProblem, q: np.ndarray, lam: np.ndarray, penalty_on
     C = np.array(in_rows).reshape(-1, n)
     qp = proxsuite.proxqp.dense.QP(n, A.shape[0], C.shape[0], True)
     qp.settings.eps_abs = 1e-9
-    qp.settings.max_iter = 10000
+    # Bounded: proxsuite can stall on degenerate (redundant) rows; an unsolved step is retried
+    # or reported as not converged, never waited on.
+    qp.settings.max_iter = 1000
+    qp.settings.max_iter_in = 200
     qp.settings.verbose = False
     qp.init(H, g, A, np.array(eq_rhs), C, np.array(in_lower), np.array(in_upper), lower, upper)
     qp.solve()

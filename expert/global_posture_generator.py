@@ -1,0 +1,429 @@
+"""Global posture generation (seed paper, II-B): the N stances of a contact sequence at once.
+
+For a contact sequence the stances are solved "as if we had N robots": stance i has its own
+configuration q_i and cone weights lambda_i, and meets every single-stance constraint of
+:mod:`expert.posture_generator` (its contacts, static equilibrium with torque bounds, cones,
+joint limits, clearances). Each contact that consecutive stances i and i + 1 share is linked:
+its frame has the same world placement in both,
+
+    p_i(q_i) - p_{i+1}(q_{i+1}) = 0,        log3(R_i(q_i) R_{i+1}(q_{i+1})^T) = 0,
+
+which matters where the contact's model leaves the frame free (a slide along a bar, a position
+inside a rectangle, a rotation about a bar): without the link, each stance would pick its own
+spot. The cost is the sum of the stances' costs, C = sum_i C_i.
+
+Method: a sequential QP as in :func:`expert.posture_generator.generate_posture`, on the stacked
+x = (dq_1, lambda_1, ..., dq_N, lambda_N). Each iteration linearizes every stance at its own
+(q_i, lambda_i) -- the rows built exactly as the single-stance generator builds them, placed
+block-diagonally -- and adds the linking rows
+
+    p_i + J_i dq_i - p_j - J_j dq_j = 0,
+    log3(R) + Jlog3(R) R^T (J_wi dq_i - R J_wj dq_j) = 0,     R = R_i R_j^T,
+
+with J_i, J_wi the linear and angular rows of the frame's LOCAL_WORLD_ALIGNED Jacobian (for a
+left perturbation R -> exp(w) R the log changes by Jlog3(R) R^T w). One dense proxsuite QP per
+iteration. Linking rows whose error is larger than the step limit can close go into the cost
+with the contact-penalty weight (as the single-stance generator does for far contacts), so that
+the QP stays feasible far from the solution.
+
+Convergence: every stance's residuals below its tolerance and every linking residual (position
+[m], orientation [rad]) below the smallest tolerance. This module never imports mujoco.
+
+Frames and units: world frame z up; lengths in m, angles in rad, forces in N, torques in N m.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+import proxsuite
+
+from expert.posture_generator import (
+    QP_INFINITY,
+    PostureProblem,
+    PostureResult,
+    _check_problem,
+    _clearance_rows,
+    _contact_force_maps,
+    _contact_rows,
+    _external_forces,
+    _frame_jacobian_world,
+    _jaw_torque_rows,
+    _residuals,
+    _split,
+    _update_kinematics,
+)
+from models.errors import ControllerError
+
+__all__ = ["GlobalPostureResult", "SharedContact", "generate_postures", "shared_contacts"]
+
+SharedContact = tuple[int, str]  # (stance i, contact name): the contact links i and i + 1
+
+
+@dataclass
+class GlobalPostureResult:
+    """The global generator's answer.
+
+    Attributes:
+        stances: per stance, its :class:`PostureResult` (its status from its own residuals;
+            iterations and solve_time_ms those of the whole global solve).
+        linking: per shared contact, "stance i-i+1:<name>:position" [m] and
+            "...:orientation" [rad]: the final world-placement difference of the frame.
+        status: "converged" or "not_converged: <residual> = <value>, ..." (every residual above
+            tolerance, worst first, stance residuals prefixed "stance i:").
+        iterations: SQP iterations made; solve_time_ms: wall time [ms].
+    """
+
+    stances: list[PostureResult]
+    linking: dict[str, float]
+    status: str
+    iterations: int
+    solve_time_ms: float
+
+    @property
+    def converged(self) -> bool:
+        return self.status == "converged"
+
+
+def shared_contacts(problems: list[PostureProblem]) -> list[SharedContact]:
+    """Every contact name present in both stances i and i + 1 (same frame), for each i."""
+    shared = []
+    for i in range(len(problems) - 1):
+        later = {t.contact.name: t.contact.frame for t in problems[i + 1].contacts}
+        for target in problems[i].contacts:
+            if later.get(target.contact.name) == target.contact.frame:
+                shared.append((i, target.contact.name))
+    return shared
+
+
+# -- one stance's QP block -------------------------------------------------------------------
+
+@dataclass
+class _Block:
+    """One stance's QP in its own x_i = (dq_i, lambda_i)."""
+
+    H: np.ndarray
+    g: np.ndarray
+    A: np.ndarray
+    b: np.ndarray
+    C: np.ndarray
+    c_lower: np.ndarray
+    c_upper: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+
+
+def _stance_block(problem: PostureProblem, q: np.ndarray, lam: np.ndarray,
+                  penalty_only: bool) -> _Block:
+    """The rows of :func:`expert.posture_generator._qp_step` for one stance (same cost,
+    contacts, equilibrium, torque bounds, clearances, bounds), without solving."""
+    robot, targets, w = problem.robot, problem.contacts, problem.weights
+    model, nv = robot.model, robot.nv
+    n_lambda = lam.size
+    n = nv + n_lambda
+    _update_kinematics(robot, q)
+
+    H = np.zeros((n, n))
+    g = np.zeros(n)
+    posture_weight = np.concatenate([np.full(6, w.base), np.full(nv - 6, w.posture)])
+    posture_error = pin.difference(model, q, problem.q_ref)
+    H[:nv, :nv] += np.diag(posture_weight + w.damping)
+    g[:nv] -= posture_weight * posture_error
+    H[nv:, nv:] += w.force * np.eye(n_lambda)
+    start = nv
+    for target in targets:
+        size = target.contact.n_lambda
+        if target.contact.kind == "clamp_on_bar" and w.clamp_torque > 0:
+            rows = _jaw_torque_rows(target.contact)
+            H[start:start + size, start:start + size] += w.clamp_torque * rows.T @ rows
+        start += size
+
+    eq_rows, eq_rhs, in_rows, in_lower, in_upper = [], [], [], [], []
+    reach = 0.5 * problem.max_step
+    for target in targets:
+        rows = _contact_rows(robot, target)
+        lower, upper = rows.lower - rows.value, rows.upper - rows.value
+        if penalty_only or np.max(rows.violation()) > reach:
+            wanted = np.clip(rows.value, rows.lower, rows.upper) - rows.value
+            active = rows.violation() > 0
+            A = rows.jacobian[active]
+            H[:nv, :nv] += w.contact_penalty * A.T @ A
+            g[:nv] -= w.contact_penalty * A.T @ wanted[active]
+            continue
+        for row, lo, hi in zip(rows.jacobian, lower, upper):
+            full = np.concatenate([row, np.zeros(n_lambda)])
+            if lo == hi:
+                eq_rows.append(full)
+                eq_rhs.append(lo)
+            else:
+                in_rows.append(full)
+                in_lower.append(lo)
+                in_upper.append(hi)
+
+    fext = _external_forces(robot, targets, _split(lam, targets))
+    gravity = pin.computeGeneralizedGravity(model, robot.data, q).copy()
+    derivative = pin.computeStaticTorqueDerivatives(model, robot.data, q, fext).copy()
+    _update_kinematics(robot, q)
+    force_map = _contact_force_maps(robot, targets)
+    equilibrium = np.hstack([derivative, -force_map])
+    eq_rows += list(equilibrium[:6])
+    eq_rhs += list(-gravity[:6])
+    effort = model.effortLimit[6:]
+    in_rows += list(equilibrium[6:])
+    in_lower += list(-effort - gravity[6:])
+    in_upper += list(effort - gravity[6:])
+
+    if problem.clearance_pairs:
+        rows, _ = _clearance_rows(problem, problem.clearance_activation_m)
+        for row, value, margin in zip(rows.jacobian, rows.value, rows.lower):
+            in_rows.append(np.concatenate([row, np.zeros(n_lambda)]))
+            in_lower.append(min(margin - value, reach))
+            in_upper.append(QP_INFINITY)
+
+    lower = np.concatenate([np.full(nv, -problem.max_step), np.zeros(n_lambda)])
+    upper = np.concatenate([np.full(nv, problem.max_step), np.full(n_lambda, QP_INFINITY)])
+    lower[6:nv] = np.maximum(lower[6:nv], model.lowerPositionLimit[7:] - q[7:])
+    upper[6:nv] = np.minimum(upper[6:nv], model.upperPositionLimit[7:] - q[7:])
+    lower[6:nv] = np.minimum(lower[6:nv], 0.0)
+    upper[6:nv] = np.maximum(upper[6:nv], 0.0)
+    return _Block(H, g, np.array(eq_rows).reshape(-1, n), np.array(eq_rhs),
+                  np.array(in_rows).reshape(-1, n), np.array(in_lower), np.array(in_upper),
+                  lower, upper)
+
+
+# -- linking rows ----------------------------------------------------------------------------
+
+def _frame_state(problem: PostureProblem, q: np.ndarray,
+                 frame_name: str) -> tuple[pin.SE3, np.ndarray]:
+    robot = problem.robot
+    _update_kinematics(robot, q)
+    frame = robot.frame_id(frame_name)
+    return robot.data.oMf[frame].copy(), _frame_jacobian_world(robot, frame).copy()
+
+
+def _linking_rows(problems, qs, link) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(value (6,), Ji (6, nv_i), Jj (6, nv_j), residuals (position, orientation)) of the
+    link: value + Ji dq_i + Jj dq_j ~ 0."""
+    i, name = link
+    frame = {t.contact.name: t.contact.frame for t in problems[i].contacts}[name]
+    placement_i, jacobian_i = _frame_state(problems[i], qs[i], frame)
+    placement_j, jacobian_j = _frame_state(problems[i + 1], qs[i + 1], frame)
+    rotation = placement_i.rotation @ placement_j.rotation.T
+    angle = pin.log3(rotation)
+    left = pin.Jlog3(rotation) @ rotation.T
+    value = np.concatenate([placement_i.translation - placement_j.translation, angle])
+    rows_i = np.vstack([jacobian_i[:3], left @ jacobian_i[3:]])
+    rows_j = np.vstack([-jacobian_j[:3], -left @ rotation @ jacobian_j[3:]])
+    residuals = np.array([np.linalg.norm(value[:3]), np.linalg.norm(angle)])
+    return value, rows_i, rows_j, residuals
+
+
+def _link_key(link: SharedContact) -> str:
+    return f"stance {link[0]}-{link[0] + 1}:{link[1]}"
+
+
+def _linking_residuals(problems, qs, shared) -> dict[str, float]:
+    residuals = {}
+    for link in shared:
+        _, _, _, (position, orientation) = _linking_rows(problems, qs, link)
+        residuals[f"{_link_key(link)}:position"] = float(position)
+        residuals[f"{_link_key(link)}:orientation"] = float(orientation)
+    return residuals
+
+
+# -- the global QP ---------------------------------------------------------------------------
+
+def _global_step(problems, qs, lams, shared, penalty_only=False):
+    """One stacked QP: returns per stance (dq_i, lambda_i), or None if it failed."""
+    blocks = [_stance_block(p, q, lam, penalty_only) for p, q, lam in zip(problems, qs, lams)]
+    sizes = [b.g.size for b in blocks]
+    offsets = np.concatenate([[0], np.cumsum(sizes)])
+    n = int(offsets[-1])
+    H = np.zeros((n, n))
+    g = np.zeros(n)
+    A_parts, b_parts, C_parts, cl_parts, cu_parts = [], [], [], [], []
+    for block, start, size in zip(blocks, offsets[:-1], sizes):
+        sl = slice(start, start + size)
+        H[sl, sl] = block.H
+        g[sl] = block.g
+        A = np.zeros((block.A.shape[0], n))
+        A[:, sl] = block.A
+        C = np.zeros((block.C.shape[0], n))
+        C[:, sl] = block.C
+        A_parts.append(A)
+        b_parts.append(block.b)
+        C_parts.append(C)
+        cl_parts.append(block.c_lower)
+        cu_parts.append(block.c_upper)
+    for link in shared:
+        i = link[0]
+        value, rows_i, rows_j, _ = _linking_rows(problems, qs, link)
+        rows = np.zeros((6, n))
+        nv_i, nv_j = rows_i.shape[1], rows_j.shape[1]
+        rows[:, offsets[i]:offsets[i] + nv_i] = rows_i
+        rows[:, offsets[i + 1]:offsets[i + 1] + nv_j] = rows_j
+        reach = 0.5 * min(problems[i].max_step, problems[i + 1].max_step)
+        if penalty_only or np.max(np.abs(value)) > reach:
+            weight = min(problems[i].weights.contact_penalty,
+                         problems[i + 1].weights.contact_penalty)
+            H += weight * rows.T @ rows
+            g += weight * rows.T @ value
+            continue
+        A_parts.append(rows)
+        b_parts.append(-value)
+    A = np.vstack(A_parts)
+    C = np.vstack(C_parts)
+    lower = np.concatenate([b.lower for b in blocks])
+    upper = np.concatenate([b.upper for b in blocks])
+    qp = proxsuite.proxqp.dense.QP(n, A.shape[0], C.shape[0], True)
+    qp.settings.eps_abs = 1e-9
+    qp.settings.max_iter = 1000
+    qp.settings.max_iter_in = 200
+    qp.settings.verbose = False
+    qp.init(H, g, A, np.concatenate(b_parts), C, np.concatenate(cl_parts),
+            np.concatenate(cu_parts), lower, upper)
+    qp.solve()
+    if qp.results.info.status != proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED:
+        return None
+    x = qp.results.x
+    solution = []
+    for problem, start in zip(problems, offsets[:-1]):
+        nv = problem.robot.nv
+        size = sizes[len(solution)]
+        solution.append((x[start:start + nv].copy(),
+                         np.maximum(x[start + nv:start + size], 0.0)))
+    return solution
+
+
+def _check_input(problems, shared, q_inits) -> list[np.ndarray]:
+    if not isinstance(problems, (list, tuple)) or not problems:
+        raise ControllerError("generate_postures needs a non-empty list of PostureProblems")
+    if len(q_inits) != len(problems):
+        raise ControllerError(f"{len(problems)} problems but {len(q_inits)} initial postures")
+    q_inits = [np.asarray(q, dtype=float) for q in q_inits]
+    for problem, q in zip(problems, q_inits):
+        if not isinstance(problem, PostureProblem):
+            raise ControllerError(f"expected a PostureProblem, got {type(problem).__name__}")
+        _check_problem(problem, q)
+    seen = set()
+    for link in shared:
+        if not (isinstance(link, tuple) and len(link) == 2):
+            raise ControllerError(f"a shared contact is (stance index, name), got {link!r}")
+        i, name = link
+        if not (isinstance(i, (int, np.integer)) and 0 <= i < len(problems) - 1):
+            raise ControllerError(f"shared contact {name!r}: stance index {i} must be in "
+                                  f"[0, {len(problems) - 2}] (it links stances i and i + 1)")
+        frames = []
+        for k in (i, i + 1):
+            named = {t.contact.name: t.contact.frame for t in problems[k].contacts}
+            if name not in named:
+                raise ControllerError(f"shared contact {name!r} missing in stance {k} "
+                                      f"(has {sorted(named)})")
+            frames.append(named[name])
+        if frames[0] != frames[1]:
+            raise ControllerError(f"shared contact {name!r}: frame {frames[0]} in stance {i}, "
+                                  f"{frames[1]} in stance {i + 1}")
+        if problems[i].robot.nv != problems[i + 1].robot.nv:
+            raise ControllerError("linked stances need the same robot model")
+        if (int(i), name) in seen:
+            raise ControllerError(f"shared contact {link!r} listed twice")
+        seen.add((int(i), name))
+    return q_inits
+
+
+def _stance_result(problem, q, lam, step, iterations, elapsed_ms) -> PostureResult:
+    robot, targets = problem.robot, problem.contacts
+    residuals, tau = _residuals(problem, q, lam, step)
+    worst = max(residuals, key=residuals.get)
+    if residuals[worst] < problem.tolerance:
+        status = "converged"
+    else:
+        failing = sorted((k for k, v in residuals.items() if v >= problem.tolerance),
+                         key=residuals.get, reverse=True)
+        status = "not_converged: " + ", ".join(f"{k} = {residuals[k]:.3g}" for k in failing)
+    _update_kinematics(robot, q)
+    forces, lambdas = {}, {}
+    for target, part in zip(targets, _split(lam, targets)):
+        rotation = robot.data.oMf[robot.frame_id(target.contact.frame)].rotation
+        edges = target.contact.cone_edges(rotation)
+        forces[target.contact.name] = np.einsum("kej,ke->kj", edges,
+                                                part.reshape(edges.shape[:2]))
+        lambdas[target.contact.name] = part
+    return PostureResult(q=q, forces=forces, lambdas=lambdas, status=status,
+                         residuals=residuals, tau=tau, iterations=iterations,
+                         solve_time_ms=elapsed_ms)
+
+
+def generate_postures(problems: list[PostureProblem], shared: list[SharedContact] | None,
+                      q_inits: list[np.ndarray]) -> GlobalPostureResult:
+    """Solves the stances ``problems`` together, each from its ``q_inits[i]`` (nq,), linking
+    the contacts of ``shared``: each (i, name) makes the frame of contact ``name`` take the
+    same world placement in stances i and i + 1 (``None``: :func:`shared_contacts`, every
+    name common to consecutive stances). The iteration limit is the largest of the problems'.
+
+    Never raises on non-convergence (the status says so and names the worst residual).
+
+    Raises:
+        ControllerError: on bad input (shapes, a shared name missing from a stance, an index
+            out of range, a name listed twice, any single-stance check).
+    """
+    if shared is None:
+        shared = shared_contacts(problems) if isinstance(problems, (list, tuple)) else []
+    shared = [tuple(link) if isinstance(link, list) else link for link in shared]
+    q_inits = _check_input(problems, shared, q_inits)
+    started = time.perf_counter()
+    qs = [pin.normalize(p.robot.model, q.copy()) for p, q in zip(problems, q_inits)]
+    lams = [np.zeros(sum(t.contact.n_lambda for t in p.contacts)) for p in problems]
+    steps = [np.inf] * len(problems)
+    link_tolerance = min(p.tolerance for p in problems)
+    max_iterations = max(p.max_iterations for p in problems)
+    failure = ""
+    iterations = 0
+
+    def done() -> bool:
+        for problem, q, lam, step in zip(problems, qs, lams, steps):
+            residuals, _ = _residuals(problem, q, lam, step)
+            if max(residuals.values()) >= problem.tolerance:
+                return False
+        linking = _linking_residuals(problems, qs, shared)
+        return not linking or max(linking.values()) < link_tolerance
+
+    for iterations in range(1, max_iterations + 1):
+        solution = _global_step(problems, qs, lams, shared)
+        if solution is None:
+            solution = _global_step(problems, qs, lams, shared, penalty_only=True)
+        if solution is None:
+            failure = "qp_failed"
+            break
+        for k, (problem, (dq, lam)) in enumerate(zip(problems, solution)):
+            qs[k] = pin.integrate(problem.robot.model, qs[k], dq)
+            lams[k] = lam
+            steps[k] = float(np.max(np.abs(dq)))
+        if done():
+            break
+    elapsed_ms = 1e3 * (time.perf_counter() - started)
+    stances = [_stance_result(p, q, lam, step, iterations, elapsed_ms)
+               for p, q, lam, step in zip(problems, qs, lams, steps)]
+    linking = _linking_residuals(problems, qs, shared)
+    everything: dict[str, float] = dict(linking)
+    failing = [(k, v) for k, v in linking.items() if v >= link_tolerance]
+    for index, (problem, stance) in enumerate(zip(problems, stances)):
+        for key, value in stance.residuals.items():
+            everything[f"stance {index}:{key}"] = value
+            if value >= problem.tolerance:
+                failing.append((f"stance {index}:{key}", value))
+    failing.sort(key=lambda item: item[1], reverse=True)
+    worst = max(everything, key=everything.get)
+    if failure:
+        status = (f"not_converged: {failure} at iteration {iterations}; worst residual "
+                  f"{worst} = {everything[worst]:.3g}")
+    elif not failing:
+        status = "converged"
+    else:
+        status = "not_converged: " + ", ".join(f"{k} = {v:.3g}" for k, v in failing)
+    return GlobalPostureResult(stances=stances, linking=linking, status=status,
+                               iterations=iterations,
+                               solve_time_ms=1e3 * (time.perf_counter() - started))
