@@ -42,18 +42,13 @@ import pinocchio as pin
 import proxsuite
 
 from expert.posture_generator import (
-    QP_INFINITY,
     PostureProblem,
     PostureResult,
     _check_problem,
-    _clearance_rows,
-    _contact_force_maps,
-    _contact_rows,
-    _external_forces,
     _frame_jacobian_world,
-    _jaw_torque_rows,
     _residuals,
     _split,
+    _stance_block,
     _update_kinematics,
 )
 from models.errors import ControllerError
@@ -100,99 +95,6 @@ def shared_contacts(problems: list[PostureProblem]) -> list[SharedContact]:
 
 
 # -- one stance's QP block -------------------------------------------------------------------
-
-@dataclass
-class _Block:
-    """One stance's QP in its own x_i = (dq_i, lambda_i)."""
-
-    H: np.ndarray
-    g: np.ndarray
-    A: np.ndarray
-    b: np.ndarray
-    C: np.ndarray
-    c_lower: np.ndarray
-    c_upper: np.ndarray
-    lower: np.ndarray
-    upper: np.ndarray
-
-
-def _stance_block(problem: PostureProblem, q: np.ndarray, lam: np.ndarray,
-                  penalty_only: bool) -> _Block:
-    """The rows of :func:`expert.posture_generator._qp_step` for one stance (same cost,
-    contacts, equilibrium, torque bounds, clearances, bounds), without solving."""
-    robot, targets, w = problem.robot, problem.contacts, problem.weights
-    model, nv = robot.model, robot.nv
-    n_lambda = lam.size
-    n = nv + n_lambda
-    _update_kinematics(robot, q)
-
-    H = np.zeros((n, n))
-    g = np.zeros(n)
-    posture_weight = np.concatenate([np.full(6, w.base), np.full(nv - 6, w.posture)])
-    posture_error = pin.difference(model, q, problem.q_ref)
-    H[:nv, :nv] += np.diag(posture_weight + w.damping)
-    g[:nv] -= posture_weight * posture_error
-    H[nv:, nv:] += w.force * np.eye(n_lambda)
-    start = nv
-    for target in targets:
-        size = target.contact.n_lambda
-        if target.contact.kind == "clamp_on_bar" and w.clamp_torque > 0:
-            rows = _jaw_torque_rows(target.contact)
-            H[start:start + size, start:start + size] += w.clamp_torque * rows.T @ rows
-        start += size
-
-    eq_rows, eq_rhs, in_rows, in_lower, in_upper = [], [], [], [], []
-    reach = 0.5 * problem.max_step
-    for target in targets:
-        rows = _contact_rows(robot, target)
-        lower, upper = rows.lower - rows.value, rows.upper - rows.value
-        if penalty_only or np.max(rows.violation()) > reach:
-            wanted = np.clip(rows.value, rows.lower, rows.upper) - rows.value
-            active = rows.violation() > 0
-            A = rows.jacobian[active]
-            H[:nv, :nv] += w.contact_penalty * A.T @ A
-            g[:nv] -= w.contact_penalty * A.T @ wanted[active]
-            continue
-        for row, lo, hi in zip(rows.jacobian, lower, upper):
-            full = np.concatenate([row, np.zeros(n_lambda)])
-            if lo == hi:
-                eq_rows.append(full)
-                eq_rhs.append(lo)
-            else:
-                in_rows.append(full)
-                in_lower.append(lo)
-                in_upper.append(hi)
-
-    fext = _external_forces(robot, targets, _split(lam, targets))
-    gravity = pin.computeGeneralizedGravity(model, robot.data, q).copy()
-    derivative = pin.computeStaticTorqueDerivatives(model, robot.data, q, fext).copy()
-    _update_kinematics(robot, q)
-    force_map = _contact_force_maps(robot, targets)
-    equilibrium = np.hstack([derivative, -force_map])
-    eq_rows += list(equilibrium[:6])
-    eq_rhs += list(-gravity[:6])
-    effort = model.effortLimit[6:]
-    in_rows += list(equilibrium[6:])
-    in_lower += list(-effort - gravity[6:])
-    in_upper += list(effort - gravity[6:])
-
-    if problem.clearance_pairs:
-        rows, _ = _clearance_rows(problem, problem.clearance_activation_m)
-        for row, value, margin in zip(rows.jacobian, rows.value, rows.lower):
-            in_rows.append(np.concatenate([row, np.zeros(n_lambda)]))
-            in_lower.append(min(margin - value, reach))
-            in_upper.append(QP_INFINITY)
-
-    lower = np.concatenate([np.full(nv, -problem.max_step), np.zeros(n_lambda)])
-    upper = np.concatenate([np.full(nv, problem.max_step), np.full(n_lambda, QP_INFINITY)])
-    lower[6:nv] = np.maximum(lower[6:nv], model.lowerPositionLimit[7:] - q[7:])
-    upper[6:nv] = np.minimum(upper[6:nv], model.upperPositionLimit[7:] - q[7:])
-    lower[6:nv] = np.minimum(lower[6:nv], 0.0)
-    upper[6:nv] = np.maximum(upper[6:nv], 0.0)
-    return _Block(H, g, np.array(eq_rows).reshape(-1, n), np.array(eq_rhs),
-                  np.array(in_rows).reshape(-1, n), np.array(in_lower), np.array(in_upper),
-                  lower, upper)
-
 
 # -- linking rows ----------------------------------------------------------------------------
 

@@ -437,18 +437,33 @@ def _residuals(problem: PostureProblem, q: np.ndarray, lam: np.ndarray,
     return residuals, tau
 
 
-def _qp_step(problem: PostureProblem, q: np.ndarray, lam: np.ndarray, penalty_only: bool = False
-             ) -> tuple[np.ndarray, np.ndarray] | None:
-    """One linearized QP at (q, lambda): returns (dq, new lambda), or None if it failed.
-    ``penalty_only`` puts every contact's rows in the cost (a QP that is always feasible but
-    for the equilibrium and clearance rows)."""
+@dataclass
+class _Block:
+    """One stance's QP in its own x_i = (dq_i, lambda_i)."""
+
+    H: np.ndarray
+    g: np.ndarray
+    A: np.ndarray
+    b: np.ndarray
+    C: np.ndarray
+    c_lower: np.ndarray
+    c_upper: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+
+
+def _stance_block(problem: PostureProblem, q: np.ndarray, lam: np.ndarray,
+                  penalty_only: bool) -> _Block:
+    """One stance's linearized QP at (q, lambda): cost, contact rows (hard when the step
+    limit can reach them, else penalties; all penalties with ``penalty_only``), static
+    equilibrium with torque bounds, clearances and bounds (step, joint limits, lambda >= 0).
+    :func:`_qp_step` solves it alone; the global mode stacks several."""
     robot, targets, w = problem.robot, problem.contacts, problem.weights
     model, nv = robot.model, robot.nv
     n_lambda = lam.size
     n = nv + n_lambda
     _update_kinematics(robot, q)
 
-    # Cost 1/2 x^T H x + g^T x (the factor 2 of squares folded in).
     H = np.zeros((n, n))
     g = np.zeros(n)
     posture_weight = np.concatenate([np.full(6, w.base), np.full(nv - 6, w.posture)])
@@ -464,14 +479,12 @@ def _qp_step(problem: PostureProblem, q: np.ndarray, lam: np.ndarray, penalty_on
             H[start:start + size, start:start + size] += w.clamp_torque * rows.T @ rows
         start += size
 
-    # Contacts: hard rows when the step limit can reach them, else penalties.
     eq_rows, eq_rhs, in_rows, in_lower, in_upper = [], [], [], [], []
     reach = 0.5 * problem.max_step
     for target in targets:
         rows = _contact_rows(robot, target)
         lower, upper = rows.lower - rows.value, rows.upper - rows.value
         if penalty_only or np.max(rows.violation()) > reach:
-            # Penalty: w_c ||A dq - r||^2 on the violated rows, r the move back into range.
             wanted = np.clip(rows.value, rows.lower, rows.upper) - rows.value
             active = rows.violation() > 0
             A = rows.jacobian[active]
@@ -488,7 +501,6 @@ def _qp_step(problem: PostureProblem, q: np.ndarray, lam: np.ndarray, penalty_on
                 in_lower.append(lo)
                 in_upper.append(hi)
 
-    # Static equilibrium: g + D dq - F lambda = [0; tau], |tau| <= effort.
     fext = _external_forces(robot, targets, _split(lam, targets))
     gravity = pin.computeGeneralizedGravity(model, robot.data, q).copy()
     derivative = pin.computeStaticTorqueDerivatives(model, robot.data, q, fext).copy()
@@ -502,7 +514,6 @@ def _qp_step(problem: PostureProblem, q: np.ndarray, lam: np.ndarray, penalty_on
     in_lower += list(-effort - gravity[6:])
     in_upper += list(effort - gravity[6:])
 
-    # Clearances.
     if problem.clearance_pairs:
         rows, _ = _clearance_rows(problem, problem.clearance_activation_m)
         for row, value, margin in zip(rows.jacobian, rows.value, rows.lower):
@@ -510,29 +521,38 @@ def _qp_step(problem: PostureProblem, q: np.ndarray, lam: np.ndarray, penalty_on
             in_lower.append(min(margin - value, reach))
             in_upper.append(QP_INFINITY)
 
-    # Bounds: step limit and joint limits on dq (revolute joints: q index = v index + 1);
-    # lambda >= 0.
     lower = np.concatenate([np.full(nv, -problem.max_step), np.zeros(n_lambda)])
     upper = np.concatenate([np.full(nv, problem.max_step), np.full(n_lambda, QP_INFINITY)])
     lower[6:nv] = np.maximum(lower[6:nv], model.lowerPositionLimit[7:] - q[7:])
     upper[6:nv] = np.minimum(upper[6:nv], model.upperPositionLimit[7:] - q[7:])
-    lower[6:nv] = np.minimum(lower[6:nv], 0.0)  # a joint outside its range may move back
+    lower[6:nv] = np.minimum(lower[6:nv], 0.0)
     upper[6:nv] = np.maximum(upper[6:nv], 0.0)
+    return _Block(H, g, np.array(eq_rows).reshape(-1, n), np.array(eq_rhs),
+                  np.array(in_rows).reshape(-1, n), np.array(in_lower), np.array(in_upper),
+                  lower, upper)
 
-    A = np.array(eq_rows).reshape(-1, n)
-    C = np.array(in_rows).reshape(-1, n)
-    qp = proxsuite.proxqp.dense.QP(n, A.shape[0], C.shape[0], True)
+
+def _qp_step(problem: PostureProblem, q: np.ndarray, lam: np.ndarray, penalty_only: bool = False
+             ) -> tuple[np.ndarray, np.ndarray] | None:
+    """One linearized QP at (q, lambda): returns (dq, new lambda), or None if it failed.
+    ``penalty_only`` puts every contact's rows in the cost (a QP that is always feasible but
+    for the equilibrium and clearance rows)."""
+    block = _stance_block(problem, q, lam, penalty_only)
+    n = block.H.shape[0]
+    qp = proxsuite.proxqp.dense.QP(n, block.A.shape[0], block.C.shape[0], True)
     qp.settings.eps_abs = 1e-9
     # Bounded: proxsuite can stall on degenerate (redundant) rows; an unsolved step is retried
     # or reported as not converged, never waited on.
     qp.settings.max_iter = 1000
     qp.settings.max_iter_in = 200
     qp.settings.verbose = False
-    qp.init(H, g, A, np.array(eq_rhs), C, np.array(in_lower), np.array(in_upper), lower, upper)
+    qp.init(block.H, block.g, block.A, block.b, block.C, block.c_lower, block.c_upper,
+            block.lower, block.upper)
     qp.solve()
     if qp.results.info.status != proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED:
         return None
     x = qp.results.x
+    nv = problem.robot.nv
     return x[:nv].copy(), np.maximum(x[nv:], 0.0)
 
 
