@@ -46,8 +46,8 @@ from expert.posture_generator import (
     PostureResult,
     _check_problem,
     _frame_jacobian_world,
+    _posture_result,
     _residuals,
-    _split,
     _stance_block,
     _update_kinematics,
 )
@@ -237,26 +237,7 @@ def _check_input(problems, shared, q_inits) -> list[np.ndarray]:
 
 
 def _stance_result(problem, q, lam, step, iterations, elapsed_ms) -> PostureResult:
-    robot, targets = problem.robot, problem.contacts
-    residuals, tau = _residuals(problem, q, lam, step)
-    worst = max(residuals, key=residuals.get)
-    if residuals[worst] < problem.tolerance:
-        status = "converged"
-    else:
-        failing = sorted((k for k, v in residuals.items() if v >= problem.tolerance),
-                         key=residuals.get, reverse=True)
-        status = "not_converged: " + ", ".join(f"{k} = {residuals[k]:.3g}" for k in failing)
-    _update_kinematics(robot, q)
-    forces, lambdas = {}, {}
-    for target, part in zip(targets, _split(lam, targets)):
-        rotation = robot.data.oMf[robot.frame_id(target.contact.frame)].rotation
-        edges = target.contact.cone_edges(rotation)
-        forces[target.contact.name] = np.einsum("kej,ke->kj", edges,
-                                                part.reshape(edges.shape[:2]))
-        lambdas[target.contact.name] = part
-    return PostureResult(q=q, forces=forces, lambdas=lambdas, status=status,
-                         residuals=residuals, tau=tau, iterations=iterations,
-                         solve_time_ms=elapsed_ms)
+    return _posture_result(problem, q, lam, step, iterations, elapsed_ms)
 
 
 def generate_postures(problems: list[PostureProblem], shared: list[SharedContact] | None,

@@ -556,6 +556,35 @@ def _qp_step(problem: PostureProblem, q: np.ndarray, lam: np.ndarray, penalty_on
     return x[:nv].copy(), np.maximum(x[nv:], 0.0)
 
 
+def _posture_result(problem: PostureProblem, q: np.ndarray, lam: np.ndarray, step: float,
+                    iterations: int, elapsed_ms: float, failure: str | None = None
+                    ) -> PostureResult:
+    """The result at (q, lambda): residuals, status (the worst residual first), point forces."""
+    robot, targets = problem.robot, problem.contacts
+    residuals, tau = _residuals(problem, q, lam, step)
+    worst = max(residuals, key=residuals.get)
+    if failure:
+        status = f"not_converged: {failure} at iteration {iterations}; worst residual " \
+                 f"{worst} = {residuals[worst]:.3g}"
+    elif residuals[worst] < problem.tolerance:
+        status = "converged"
+    else:  # every residual above tolerance, the worst first
+        failing = sorted((k for k, v in residuals.items() if v >= problem.tolerance),
+                         key=residuals.get, reverse=True)
+        status = "not_converged: " + ", ".join(f"{k} = {residuals[k]:.3g}" for k in failing)
+    _update_kinematics(robot, q)
+    forces, lambdas = {}, {}
+    for target, part in zip(targets, _split(lam, targets)):
+        rotation = robot.data.oMf[robot.frame_id(target.contact.frame)].rotation
+        edges = target.contact.cone_edges(rotation)  # (k, n_edges, 3) world
+        forces[target.contact.name] = np.einsum("kej,ke->kj", edges,
+                                                part.reshape(edges.shape[:2]))
+        lambdas[target.contact.name] = part
+    return PostureResult(q=q, forces=forces, lambdas=lambdas, status=status,
+                         residuals=residuals, tau=tau, iterations=iterations,
+                         solve_time_ms=elapsed_ms)
+
+
 def generate_posture(problem: PostureProblem, q_init: np.ndarray) -> PostureResult:
     """Solves ``problem`` from ``q_init`` (nq,) by SQP; see the module's docstring.
 
@@ -586,25 +615,5 @@ def generate_posture(problem: PostureProblem, q_init: np.ndarray) -> PostureResu
         residuals, _ = _residuals(problem, q, lam, step)
         if max(residuals.values()) < problem.tolerance:
             break
-    residuals, tau = _residuals(problem, q, lam, step)
-    worst = max(residuals, key=residuals.get)
-    if failure:
-        status = f"not_converged: {failure} at iteration {iterations}; worst residual " \
-                 f"{worst} = {residuals[worst]:.3g}"
-    elif residuals[worst] < problem.tolerance:
-        status = "converged"
-    else:  # every residual above tolerance, the worst first
-        failing = sorted((k for k, v in residuals.items() if v >= problem.tolerance),
-                         key=residuals.get, reverse=True)
-        status = "not_converged: " + ", ".join(f"{k} = {residuals[k]:.3g}" for k in failing)
-    _update_kinematics(robot, q)
-    forces, lambdas = {}, {}
-    for target, part in zip(targets, _split(lam, targets)):
-        rotation = robot.data.oMf[robot.frame_id(target.contact.frame)].rotation
-        edges = target.contact.cone_edges(rotation)  # (k, n_edges, 3) world
-        forces[target.contact.name] = np.einsum("kej,ke->kj", edges,
-                                                part.reshape(edges.shape[:2]))
-        lambdas[target.contact.name] = part
-    return PostureResult(q=q, forces=forces, lambdas=lambdas, status=status,
-                         residuals=residuals, tau=tau, iterations=iterations,
-                         solve_time_ms=1e3 * (time.perf_counter() - started))
+    return _posture_result(problem, q, lam, step, iterations,
+                           1e3 * (time.perf_counter() - started), failure)
