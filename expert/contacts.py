@@ -110,11 +110,15 @@ def sole_on_plane(name: str, side: str, friction: float,
 
 
 def sole_on_rung(name: str, side: str, friction: float, rung_ahead_of_ankle_m: float,
-                 rung_half_length_m: float) -> Contact:
-    """A sole on a rung: two points along the rung under the sole, normal along the sole's z."""
+                 rung_half_length_m: float, half_depth_m: float = 0.0) -> Contact:
+    """A sole on a rung: two points along the rung under the sole (a round rung's line), or
+    with ``half_depth_m`` > 0 four, the patch ``half_depth_m`` [m] either side of that line (a
+    flat step's top face); normals along the sole's z."""
     half = min(hrp2_spec.SOLE_HALF_WIDTH_M, rung_half_length_m)
-    points = [(rung_ahead_of_ankle_m, half, 0.0), (rung_ahead_of_ankle_m, -half, 0.0)]
-    return Contact(name, f"{side}_sole", "sole_on_rung", points, [(0, 0, 1)] * 2, friction)
+    offsets = (0.0,) if half_depth_m <= 0 else (half_depth_m, -half_depth_m)
+    points = [(rung_ahead_of_ankle_m + dx, y, 0.0) for dx in offsets for y in (half, -half)]
+    return Contact(name, f"{side}_sole", "sole_on_rung", points, [(0, 0, 1)] * len(points),
+                   friction)
 
 
 def clamp_on_bar(name: str, side: str, friction: float) -> Contact:

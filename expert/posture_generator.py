@@ -453,12 +453,14 @@ class _Block:
 
 
 def _stance_block(problem: PostureProblem, q: np.ndarray, lam: np.ndarray,
-                  penalty_only: bool) -> _Block:
+                  penalty_only: bool, step_limit: float | None = None) -> _Block:
     """One stance's linearized QP at (q, lambda): cost, contact rows (hard when the step
     limit can reach them, else penalties; all penalties with ``penalty_only``), static
     equilibrium with torque bounds, clearances and bounds (step, joint limits, lambda >= 0).
-    :func:`_qp_step` solves it alone; the global mode stacks several."""
+    :func:`_qp_step` solves it alone; the global mode stacks several. ``step_limit`` is the
+    trust region's radius (default ``problem.max_step``)."""
     robot, targets, w = problem.robot, problem.contacts, problem.weights
+    step_limit = problem.max_step if step_limit is None else step_limit
     model, nv = robot.model, robot.nv
     n_lambda = lam.size
     n = nv + n_lambda
@@ -480,7 +482,7 @@ def _stance_block(problem: PostureProblem, q: np.ndarray, lam: np.ndarray,
         start += size
 
     eq_rows, eq_rhs, in_rows, in_lower, in_upper = [], [], [], [], []
-    reach = 0.5 * problem.max_step
+    reach = 0.5 * step_limit
     for target in targets:
         rows = _contact_rows(robot, target)
         lower, upper = rows.lower - rows.value, rows.upper - rows.value
@@ -521,8 +523,8 @@ def _stance_block(problem: PostureProblem, q: np.ndarray, lam: np.ndarray,
             in_lower.append(min(margin - value, reach))
             in_upper.append(QP_INFINITY)
 
-    lower = np.concatenate([np.full(nv, -problem.max_step), np.zeros(n_lambda)])
-    upper = np.concatenate([np.full(nv, problem.max_step), np.full(n_lambda, QP_INFINITY)])
+    lower = np.concatenate([np.full(nv, -step_limit), np.zeros(n_lambda)])
+    upper = np.concatenate([np.full(nv, step_limit), np.full(n_lambda, QP_INFINITY)])
     lower[6:nv] = np.maximum(lower[6:nv], model.lowerPositionLimit[7:] - q[7:])
     upper[6:nv] = np.minimum(upper[6:nv], model.upperPositionLimit[7:] - q[7:])
     lower[6:nv] = np.minimum(lower[6:nv], 0.0)
@@ -532,12 +534,12 @@ def _stance_block(problem: PostureProblem, q: np.ndarray, lam: np.ndarray,
                   lower, upper)
 
 
-def _qp_step(problem: PostureProblem, q: np.ndarray, lam: np.ndarray, penalty_only: bool = False
-             ) -> tuple[np.ndarray, np.ndarray] | None:
+def _qp_step(problem: PostureProblem, q: np.ndarray, lam: np.ndarray, penalty_only: bool = False,
+             step_limit: float | None = None) -> tuple[np.ndarray, np.ndarray] | None:
     """One linearized QP at (q, lambda): returns (dq, new lambda), or None if it failed.
     ``penalty_only`` puts every contact's rows in the cost (a QP that is always feasible but
     for the equilibrium and clearance rows)."""
-    block = _stance_block(problem, q, lam, penalty_only)
+    block = _stance_block(problem, q, lam, penalty_only, step_limit)
     n = block.H.shape[0]
     qp = proxsuite.proxqp.dense.QP(n, block.A.shape[0], block.C.shape[0], True)
     qp.settings.eps_abs = 1e-9
@@ -585,6 +587,33 @@ def _posture_result(problem: PostureProblem, q: np.ndarray, lam: np.ndarray, ste
                          solve_time_ms=elapsed_ms)
 
 
+class TrustRegion:
+    """The SQP's step limit: halved when a step turns back on the previous one (the
+    linearization flips between two active sets: an oscillation about a weakly determined
+    direction, such as a sole's yaw on the floor), grown back while steps agree. It collapses
+    below ``smallest`` (half the tolerance, so that an oscillation ends as a converged step)."""
+
+    SHRINK, GROW = 0.5, 1.5
+
+    def __init__(self, largest: float, smallest: float) -> None:
+        self.largest, self.smallest = largest, smallest
+        self.radius = largest
+        self._previous: np.ndarray | None = None
+
+    def update(self, dq: np.ndarray) -> None:
+        previous, self._previous = self._previous, dq
+        if previous is None:
+            return
+        norm = np.linalg.norm(dq) * np.linalg.norm(previous)
+        if norm <= 0.0:
+            return
+        cosine = float(dq @ previous) / norm
+        if cosine < 0.0:
+            self.radius = max(self.SHRINK * self.radius, self.smallest)
+        elif cosine > 0.5:
+            self.radius = min(self.GROW * self.radius, self.largest)
+
+
 def generate_posture(problem: PostureProblem, q_init: np.ndarray) -> PostureResult:
     """Solves ``problem`` from ``q_init`` (nq,) by SQP; see the module's docstring.
 
@@ -602,14 +631,16 @@ def generate_posture(problem: PostureProblem, q_init: np.ndarray) -> PostureResu
     step = np.inf
     failure = ""
     iterations = 0
+    trust = TrustRegion(problem.max_step, 0.5 * problem.tolerance)
     for iterations in range(1, problem.max_iterations + 1):
-        solution = _qp_step(problem, q, lam)
+        solution = _qp_step(problem, q, lam, step_limit=trust.radius)
         if solution is None:  # the linearized contacts conflict with the bounds: relax them
-            solution = _qp_step(problem, q, lam, penalty_only=True)
+            solution = _qp_step(problem, q, lam, penalty_only=True, step_limit=trust.radius)
         if solution is None:
             failure = "qp_failed"
             break
         dq, lam = solution
+        trust.update(dq)
         q = pin.integrate(robot.model, q, dq)
         step = float(np.max(np.abs(dq)))
         residuals, _ = _residuals(problem, q, lam, step)

@@ -17,6 +17,7 @@ from models.errors import LadderClimbError
 from models.hrp2 import GRIPPER_JOINTS, pinocchio_model
 from models.ladder import LadderSpec
 from models.stance_geometry import (  # noqa: F401  (HAND_ON_RUNG_ROTATION re-exported)
+    CLIMBING_REFERENCE,
     HAND_ON_RUNG_ROTATION,
     LadderStance,
     clamp_on_rung_position,
@@ -34,14 +35,6 @@ BALANCE_WEIGHT = 0.3  # of the CoM and waist-attitude objectives
 COM_BEHIND_FEET_M = 0.05
 HAND_INSET_FROM_STRINGER_M = 0.08  # preferred
 CLAMP_CLEARANCE_TO_STRINGER_M = 0.06  # least: the clamp is 0.06 m long along the bar
-CLIMBING_REFERENCE = {  # joint angles [rad] of a crouched on-ladder posture (IK regularizer)
-    "RLEG_JOINT2": -0.9, "RLEG_JOINT3": 1.4, "RLEG_JOINT4": -0.5,
-    "LLEG_JOINT2": -0.9, "LLEG_JOINT3": 1.4, "LLEG_JOINT4": -0.5,
-    # Arms forward, shoulders yawed and elbows bent: with shoulder roll limited to 0.17 rad
-    # inwards, that is how HRP-2's hands reach rungs narrower than its shoulders.
-    "RARM_JOINT0": -1.6, "RARM_JOINT2": 0.8, "RARM_JOINT3": -1.8,
-    "LARM_JOINT0": -1.6, "LARM_JOINT2": -0.8, "LARM_JOINT3": -1.8,
-}
 
 
 class PostureNotFoundError(LadderClimbError):

@@ -33,3 +33,22 @@ class InvalidObservationError(LadderClimbError, ValueError):
 
 class ControllerError(LadderClimbError):
     """A whole-body controller misused: an unknown frame or task, a task of the wrong size."""
+
+
+class PlanningError(LadderClimbError, ValueError):
+    """A contact plan asked for with bad input: an unknown limb or surface, a rung that the
+    ladder lacks, a contact sequence whose stances do not follow from one another, a malformed
+    plan file."""
+
+
+class PlanInfeasibleError(LadderClimbError):
+    """The planner found no statically stable posture for a stance of the sequence.
+
+    Attributes:
+        report: the :class:`expert.planner.InfeasibilityReport` naming the first stance that
+            failed and the constraint that would not hold.
+    """
+
+    def __init__(self, report) -> None:
+        super().__init__(str(report))
+        self.report = report

@@ -19,6 +19,14 @@ HAND_ON_RUNG_ROTATION = np.array([[0.0, 0.0, -1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 
 # A sole stands on a rung with the rung's axis this far [m] ahead of the ankle.
 RUNG_AHEAD_OF_ANKLE_M = 0.03
 FOOT_HALF_SPACING_M = 0.095  # the hips' half spacing [m]
+CLIMBING_REFERENCE = {  # joint angles [rad] of a crouched on-ladder posture (IK regularizer)
+    "RLEG_JOINT2": -0.9, "RLEG_JOINT3": 1.4, "RLEG_JOINT4": -0.5,
+    "LLEG_JOINT2": -0.9, "LLEG_JOINT3": 1.4, "LLEG_JOINT4": -0.5,
+    # Arms forward, shoulders yawed and elbows bent: with shoulder roll limited to 0.17 rad
+    # inwards, that is how HRP-2's hands reach rungs narrower than its shoulders.
+    "RARM_JOINT0": -1.6, "RARM_JOINT2": 0.8, "RARM_JOINT3": -1.8,
+    "LARM_JOINT0": -1.6, "LARM_JOINT2": -0.8, "LARM_JOINT3": -1.8,
+}
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,241 @@
+"""Contact sequences (seed paper, II): automatic from a climbing pattern, or given by the user.
+
+A sequence is a list of stances, each differing from the next by one contact added or removed.
+
+* :func:`climbing_sequence` builds one automatically from a :class:`ClimbingPattern` (which limb
+  moves next and how many rungs it advances): from standing on the floor, the hands grasp a rung
+  at reaching height, the feet step onto the lowest rungs, then the pattern's moves repeat until
+  both feet stand on the target rung or higher; with ``to_landing``, the feet then step onto the
+  landing. Each move of a limb is two changes: remove its contact, add it higher.
+* :func:`user_sequence` checks a user's list of contact changes (teleoperation) from a start
+  stance and returns the stances it goes through.
+* :func:`reverse_sequence` is the descent: the same stances in the opposite order.
+
+Rules the automatic sequence keeps (a move that would break one is skipped): no two feet on one
+rung of a ladder too narrow for two soles side by side (the seed paper's Fig. 1); hands at most on
+the top rung; every hand between ``hand_above_foot_m`` above every foot.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from expert.stances import FEET, HANDS, LIMBS, ContactChange, LimbContact, Stance, rung_index
+from expert.stances import rung_surface as rung
+from models.errors import PlanningError
+from models.hrp2 import spec as hrp2_spec
+from models.ladder_spec import FLOOR, LANDING, LadderSpec
+
+__all__ = [
+    "CLIMBING_PATTERNS",
+    "ClimbingPattern",
+    "climbing_sequence",
+    "reverse_sequence",
+    "user_sequence",
+]
+
+HAND_GRASP_HEIGHT_M = 1.0  # standing on the floor, the hands grasp the rung nearest this height
+MAX_SEQUENCE_LENGTH = 400  # stances: a pattern that does not climb is stopped there
+
+
+@dataclass(frozen=True)
+class ClimbingPattern:
+    """Which limb moves next and how many rungs it advances.
+
+    Attributes:
+        moves: the cycle of (limb, rungs advanced) repeated up the ladder; over one cycle every
+            limb must advance by the same number of rungs, or the body would stretch.
+        hand_above_foot_m: (least, most) height [m] of every hand's rung above every foot's.
+        name: for the plan's record.
+    """
+
+    moves: tuple[tuple[str, int], ...]
+    hand_above_foot_m: tuple[float, float] = (0.45, 1.35)
+    name: str = "custom"
+
+    def __post_init__(self) -> None:
+        if not self.moves:
+            raise PlanningError("a climbing pattern needs at least one move")
+        rise = dict.fromkeys(LIMBS, 0)
+        for limb, rungs in self.moves:
+            if limb not in LIMBS:
+                raise PlanningError(f"climbing pattern: unknown limb {limb!r}; allowed: {LIMBS}")
+            if not isinstance(rungs, (int, np.integer)) or not 1 <= rungs <= 3:
+                raise PlanningError(f"climbing pattern: {limb} advances {rungs!r} rungs; "
+                                    "allowed: 1, 2 or 3")
+            rise[limb] += int(rungs)
+        if len(set(rise.values())) != 1:
+            raise PlanningError(f"climbing pattern: over one cycle every limb must rise as much, "
+                                f"got {rise}")
+        low, high = self.hand_above_foot_m
+        if not 0.0 < low < high:
+            raise PlanningError(f"hand_above_foot_m {self.hand_above_foot_m}: needs "
+                                "0 < least < most [m]")
+
+    def to_dict(self) -> dict:
+        return {"name": self.name, "moves": [list(m) for m in self.moves],
+                "hand_above_foot_m": list(self.hand_above_foot_m)}
+
+    @classmethod
+    def from_dict(cls, data: dict) -> ClimbingPattern:
+        return cls(tuple((str(limb), int(rungs)) for limb, rungs in data["moves"]),
+                   tuple(float(x) for x in data["hand_above_foot_m"]),
+                   str(data.get("name", "custom")))
+
+
+CLIMBING_PATTERNS: dict[str, ClimbingPattern] = {
+    # The hands one rung at a time, both before each foot; the feet staggered, two rungs a step.
+    "hands_first": ClimbingPattern((("right_hand", 1), ("left_hand", 1), ("right_foot", 2),
+                                    ("right_hand", 1), ("left_hand", 1), ("left_foot", 2)),
+                                   name="hands_first"),
+    # Each limb in turn, two rungs at a time: fewer stances, longer reaches.
+    "alternate": ClimbingPattern((("right_hand", 2), ("right_foot", 2), ("left_hand", 2),
+                                  ("left_foot", 2)), name="alternate"),
+}
+
+
+def _feet_share_rungs(ladder: LadderSpec) -> bool:
+    """Two soles side by side fit between the stringers, with 2 cm to spare."""
+    return ladder.clear_width >= 4 * hrp2_spec.SOLE_HALF_WIDTH_M + 0.04
+
+
+def _grasp_rung(ladder: LadderSpec) -> int:
+    heights = ladder.rung_heights
+    return int(np.argmin(np.abs(heights - HAND_GRASP_HEIGHT_M))) + 1
+
+
+def _move(stances: list[Stance], limb: str, surface: str) -> None:
+    """Appends the two stances of moving ``limb`` to ``surface``: without it, then on it."""
+    current = stances[-1]
+    old = current.surface(limb)
+    lifted = current.apply(ContactChange("remove", LimbContact(limb, old)))
+    stances += [lifted, lifted.apply(ContactChange("add", LimbContact(limb, surface)))]
+
+
+def _level(surface: str | None) -> int:
+    if surface is None or surface == FLOOR:
+        return 0
+    index = rung_index(surface)
+    return index if index is not None else 10**6  # the landing: above every rung
+
+
+def _height(ladder: LadderSpec, surface: str | None) -> float:
+    """Height [m] of a surface: the floor 0, a rung its centre, the landing its top."""
+    level = _level(surface)
+    if level == 0:
+        return 0.0
+    return ladder.landing_height if surface == LANDING else float(ladder.rung_center(level)[2])
+
+
+def _reaches(ladder: LadderSpec, pattern: ClimbingPattern, stance: Stance) -> bool:
+    """Every hand's rung within ``pattern.hand_above_foot_m`` above every foot's surface."""
+    low, high = pattern.hand_above_foot_m
+    feet = [_height(ladder, stance.surface(f)) for f in FEET if stance.surface(f)]
+    hands = [_height(ladder, stance.surface(h)) for h in HANDS if stance.surface(h)]
+    return all(low <= h - f <= high for h in hands for f in feet)
+
+
+def climbing_sequence(ladder: LadderSpec, pattern: ClimbingPattern | str = "hands_first",
+                      target_rung: int | None = None, to_landing: bool = False
+                      ) -> list[Stance]:
+    """The stances of climbing ``ladder`` from the floor (see the module's docstring).
+
+    Args:
+        ladder: the known ladder.
+        pattern: a :class:`ClimbingPattern` or the name of one of :data:`CLIMBING_PATTERNS`.
+        target_rung: the feet climb until both stand on this rung or higher (default: as high
+            as the hands can still hold above them).
+        to_landing: then step onto the landing (the ladder must have one); the hands stay on
+            the rungs.
+
+    Raises:
+        PlanningError: an unknown pattern, a target the ladder lacks or the hands cannot hold
+            above, no landing, or a pattern that gets no higher.
+    """
+    if isinstance(pattern, str):
+        if pattern not in CLIMBING_PATTERNS:
+            raise PlanningError(f"unknown climbing pattern {pattern!r}; known: "
+                                f"{sorted(CLIMBING_PATTERNS)}")
+        pattern = CLIMBING_PATTERNS[pattern]
+    if to_landing and not ladder.landing:
+        raise PlanningError(f"to_landing: ladder {ladder.name!r} has no landing")
+    top = float(ladder.rung_center(ladder.n_rungs)[2])
+    reachable = [i for i in range(1, ladder.n_rungs + 1)
+                 if top - ladder.rung_center(i)[2] >= pattern.hand_above_foot_m[0]]
+    highest_foot = max(reachable, default=0)
+    if target_rung is None:
+        target_rung = ladder.n_rungs if to_landing else highest_foot
+    if not 1 <= target_rung <= highest_foot and not to_landing:
+        raise PlanningError(f"target rung {target_rung}: with the hands at least "
+                            f"{pattern.hand_above_foot_m[0]} m above the feet, ladder "
+                            f"{ladder.name!r} allows rungs 1..{highest_foot}")
+    grasp = _grasp_rung(ladder)
+    stances = [Stance.of(right_foot=FLOOR, left_foot=FLOOR)]
+    for hand in HANDS:  # the mount: both hands on a rung, then one foot after the other
+        stances.append(stances[-1].apply(ContactChange("add", LimbContact(hand, rung(grasp)))))
+    share = _feet_share_rungs(ladder)
+    for foot, first in zip(FEET, (1, 2)):  # staggered, as the patterns' two-rung steps keep them
+        _move(stances, foot, rung(first))
+
+    def feet_level() -> int:
+        return min(_level(stances[-1].surface(f)) for f in FEET)
+
+    cycle, stalled = 0, 0
+    while feet_level() < min(target_rung, highest_foot):
+        limb, rungs = pattern.moves[cycle % len(pattern.moves)]
+        cycle += 1
+        stance = stances[-1]
+        level = _level(stance.surface(limb)) + rungs
+        moved = Stance(tuple(c for c in stance.contacts if c.limb != limb)
+                       + (LimbContact(limb, rung(min(level, ladder.n_rungs))),))
+        ok = level <= ladder.n_rungs and _reaches(ladder, pattern, moved)
+        if limb in FEET:
+            other = FEET[1 - FEET.index(limb)]
+            ok = ok and (share or level != _level(stance.surface(other)))
+        if ok:
+            _move(stances, limb, rung(level))
+            stalled = 0
+        else:
+            stalled += 1
+        if stalled > len(pattern.moves) or len(stances) > MAX_SEQUENCE_LENGTH:
+            raise PlanningError(f"pattern {pattern.name!r} gets no higher than {stances[-1]} "
+                                f"on ladder {ladder.name!r} (target rung {target_rung})")
+    if to_landing:
+        for foot in sorted(FEET, key=lambda f: _level(stances[-1].surface(f)), reverse=True):
+            _move(stances, foot, LANDING)
+    return stances
+
+
+def user_sequence(start: Stance, changes: list[ContactChange | tuple[str, str, str]],
+                  ladder: LadderSpec | None = None) -> list[Stance]:
+    """The stances a user's contact changes go through from ``start`` (teleoperation).
+
+    ``changes`` are :class:`ContactChange` or ``(kind, limb, surface)`` tuples such as
+    ``("remove", "right_hand", "rung_4")``. With ``ladder``, every surface is checked on it.
+
+    Raises:
+        PlanningError: naming the first change that does not apply (a limb added where it
+            already touches, removed from a surface it does not touch, a surface the ladder
+            lacks).
+    """
+    stances = [start]
+    for index, change in enumerate(changes):
+        if not isinstance(change, ContactChange):
+            kind, limb, surface = change
+            change = ContactChange(kind, LimbContact(limb, surface))
+        if ladder is not None:
+            change.contact.check_on(ladder)
+        try:
+            stances.append(stances[-1].apply(change))
+        except PlanningError as error:
+            raise PlanningError(f"contact change {index} ({change}): {error}") from None
+        if not stances[-1].contacts:
+            raise PlanningError(f"contact change {index} ({change}) leaves no contact")
+    return stances
+
+
+def reverse_sequence(stances: list[Stance]) -> list[Stance]:
+    """The descent: the climb's stances in the opposite order (each still one change apart)."""
+    return list(reversed(stances))

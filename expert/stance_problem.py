@@ -1,0 +1,185 @@
+"""A stance on the known ladder, as the posture generator's problem (seed paper, II-A).
+
+:func:`contact_target` turns one limb contact into a :class:`ContactTarget` with the paper's
+contact models, from the ladder model only:
+
+* a sole on the floor or the landing: planar, its site inside the standable rectangle;
+* a sole on a round rung: cylindrical, the contact line ``RUNG_AHEAD_OF_ANKLE_M`` ahead of the
+  ankle on the rung's top line, free to slide along the rung within the sole's side of the
+  ladder (the bush lets the foot turn about the rung);
+* a sole on a square or flat rung: planar on the rung's top face, the contact patch within the
+  step's depth;
+* a clamp on a round or square rung: cylindrical, the bar against the shut lip, free to turn
+  about the bar and to slide along it on the hand's side, clear of the stringer.
+
+:func:`stance_problem` adds the clearance pairs (every robot geom against every ladder shape but
+each contact's own pair) and the reference posture. Frames: world, z up, the ladder along +x in
+front of the robot (:mod:`models.ladder_spec`); lengths in m.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from expert.collision_geometry import CollisionGeometry
+from expert.contacts import clamp_on_bar, sole_on_plane, sole_on_rung
+from expert.posture_generator import (
+    ClearancePair,
+    ContactTarget,
+    PostureProblem,
+    PostureWeights,
+)
+from expert.robot_model import RobotModel
+from expert.stances import LimbContact, Stance, rung_index
+from models.errors import PlanningError
+from models.hrp2 import gripper as clamp
+from models.hrp2 import spec as hrp2_spec
+from models.ladder_spec import FLOOR, LANDING, LadderSpec
+from models.stance_geometry import CLIMBING_REFERENCE, RUNG_AHEAD_OF_ANKLE_M
+
+__all__ = [
+    "CLAMP_CLEARANCE_TO_STRINGER_M",
+    "CLEARANCE_MARGIN_M",
+    "contact_target",
+    "reference_posture",
+    "stance_problem",
+]
+
+# A bar frame: T (x column) along the rung (world y), B = world z, N = world x.
+BAR_ROTATION = np.column_stack([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
+CLEARANCE_MARGIN_M = 0.01  # robot-ladder clearance of every non-contact pair
+CLAMP_CLEARANCE_TO_STRINGER_M = 0.06  # clamp centre to stringer: the clamp is 0.06 m long
+HAND_MIN_Y_M = 0.05  # a clamp stays on its own side of the ladder's centre line
+SOLE_MIN_Y_M = 0.03
+SOLE_EDGE_MARGIN_M = 0.01  # a sole's contact points stay this far inside the surface's edges
+FLOOR_TOE_CLEARANCE_M = 0.03  # toes behind the ladder's front on the floor
+FLOOR_STAND_DEPTH_M = 0.30  # how far back from the ladder a sole may stand on the floor
+FLOOR_FEET_MAX_Y_M = 0.20
+# The contact geoms of each limb: left out of the clearance pairs against its own surface.
+_OWN_GEOMS = {"foot": ("{s}_sole",),
+              "hand": ("{s}_palm", "{s}_clamp_wall_front", "{s}_clamp_wall_back",
+                       "{s}_clamp_jaw")}
+
+
+def _sole_y_range(limb: LimbContact, half_width: float) -> tuple[float, float]:
+    outer = half_width
+    inner = SOLE_MIN_Y_M
+    return (-outer, -inner) if limb.side == "r" else (inner, outer)
+
+
+def _plane_target(contact, rotation: np.ndarray, origin: np.ndarray,
+                  rectangle: tuple[float, float, float, float]) -> ContactTarget:
+    return ContactTarget(contact, "planar", pin.SE3(rotation, origin), rectangle=rectangle)
+
+
+def contact_target(ladder: LadderSpec, limb: LimbContact, jaw_stop_rad: float) -> ContactTarget:
+    """The contact target of ``limb`` on ``ladder`` (see the module's docstring).
+
+    Raises:
+        PlanningError: for a surface the ladder lacks, or a contact the robot cannot make
+            (a clamp on a flat step too deep for its cavity, a clamp on a stringer).
+    """
+    limb.check_on(ladder)
+    side = limb.side
+    name = limb.limb
+    friction = ladder.friction
+    half_width = ladder.clear_width / 2
+    rung = rung_index(limb.surface)
+    if limb.is_foot:
+        sole_edge = hrp2_spec.SOLE_HALF_WIDTH_M + SOLE_EDGE_MARGIN_M
+        if limb.surface == FLOOR:
+            toe_x = (ladder.axis_x(0.0) - max(ladder.stringer_depth, ladder.rung_step_depth) / 2
+                     - FLOOR_TOE_CLEARANCE_M)
+            x_max = toe_x - hrp2_spec.SOLE_FRONT_M
+            low, high = (-FLOOR_FEET_MAX_Y_M, -SOLE_MIN_Y_M - sole_edge) if side == "r" else (
+                SOLE_MIN_Y_M + sole_edge, FLOOR_FEET_MAX_Y_M)
+            return _plane_target(sole_on_plane(name, side, friction), np.eye(3), np.zeros(3),
+                                 (x_max - FLOOR_STAND_DEPTH_M, x_max, low, high))
+        if limb.surface == LANDING:
+            front = ladder.landing_front_x
+            x_min = front + hrp2_spec.SOLE_REAR_M + SOLE_EDGE_MARGIN_M
+            x_max = front + ladder.landing_depth - hrp2_spec.SOLE_FRONT_M - SOLE_EDGE_MARGIN_M
+            reach = ladder.passage_width / 2 - sole_edge
+            low, high = (-reach, -SOLE_MIN_Y_M - sole_edge) if side == "r" else (
+                SOLE_MIN_Y_M + sole_edge, reach)
+            return _plane_target(sole_on_plane(name, side, friction), np.eye(3),
+                                 np.array([0.0, 0.0, ladder.landing_height]),
+                                 (x_min, x_max, low, high))
+        low, high = _sole_y_range(limb, half_width - sole_edge)
+        centre = ladder.rung_center(rung)
+        if ladder.rung_profile == "round":
+            contact = sole_on_rung(name, side, friction, RUNG_AHEAD_OF_ANKLE_M, half_width)
+            return ContactTarget(contact, "cylindrical", pin.SE3(BAR_ROTATION, centre),
+                                 slide_range=(low, high),
+                                 point_in_frame=[RUNG_AHEAD_OF_ANKLE_M, 0.0,
+                                                 -ladder.rung_diameter / 2])
+        # Square or flat: the sole level on the top face, its patch within the step's depth.
+        half_depth = max(ladder.rung_step_depth / 2 - SOLE_EDGE_MARGIN_M, 0.0)
+        contact = sole_on_rung(name, side, friction, RUNG_AHEAD_OF_ANKLE_M, half_width,
+                               half_depth_m=half_depth)
+        top = np.array([centre[0] - RUNG_AHEAD_OF_ANKLE_M, 0.0, ladder.rung_top_z(rung)])
+        slack = max(ladder.rung_step_depth / 2 - half_depth - SOLE_EDGE_MARGIN_M, 0.0)
+        return _plane_target(contact, np.eye(3), top, (-slack, slack, low, high))
+    if rung is None:
+        raise PlanningError(f"{name} on {limb.surface}: clamp grasps of stringers are not "
+                            "modelled; hands grasp rungs")
+    if ladder.rung_step_depth > 2 * clamp.CAVITY_HALF_WIDTH:
+        raise PlanningError(f"{name} on {limb.surface}: a {ladder.rung_step_depth * 1e3:.0f} mm "
+                            f"deep rung does not fit the clamp's "
+                            f"{2e3 * clamp.CAVITY_HALF_WIDTH:.0f} mm cavity")
+    lip_gap = clamp.CAVITY_BASE_DEPTH / 2 + clamp.JAW_LEVER_M * np.sin(jaw_stop_rad)
+    rest = max(lip_gap - ladder.rung_vertical_size / 2, 0.0)  # the bar against the shut lip
+    reach = half_width - CLAMP_CLEARANCE_TO_STRINGER_M
+    low, high = (-reach, -HAND_MIN_Y_M) if side == "r" else (HAND_MIN_Y_M, reach)
+    return ContactTarget(clamp_on_bar(name, side, friction), "cylindrical",
+                         pin.SE3(BAR_ROTATION, ladder.rung_center(rung)),
+                         slide_range=(low, high), point_in_frame=[0.0, 0.0, -rest])
+
+
+def clearance_pairs(collision: CollisionGeometry, stance: Stance,
+                    margin_m: float = CLEARANCE_MARGIN_M) -> list[ClearancePair]:
+    """Every robot geom against every ladder shape, but each contact's own geoms against the
+    surface it touches (the floor is no shape: the soles' heights are the contacts' rows)."""
+    own: dict[str, set[str]] = {}
+    for limb in stance.contacts:
+        geoms = _OWN_GEOMS["foot" if limb.is_foot else "hand"]
+        own.setdefault(limb.surface, set()).update(g.format(s=limb.side) for g in geoms)
+    return [ClearancePair(robot_geom, ladder_geom, margin_m)
+            for robot_geom in collision.robot_names for ladder_geom in collision.ladder_names
+            if robot_geom not in own.get(ladder_geom, ())]
+
+
+def reference_posture(robot: RobotModel, ladder: LadderSpec, stance: Stance) -> np.ndarray:
+    """(nq,) the posture the generator stays close to: half-sitting behind the ladder when both
+    feet are on the floor, else crouched (``CLIMBING_REFERENCE``) with the waist 0.45 m behind
+    and 0.65 m above the lower foot's surface."""
+    q = robot.half_sitting()
+    feet = [s for s in (stance.surface("right_foot"), stance.surface("left_foot")) if s]
+    rungs = [rung_index(s) for s in feet if rung_index(s) is not None]
+    if not rungs and LANDING not in feet:
+        target = contact_target(ladder, LimbContact("right_foot", FLOOR), 0.0)
+        q[0] += target.rectangle[1] - 0.02
+        return q
+    if rungs:
+        lower = ladder.rung_center(min(rungs))
+    else:
+        lower = np.array([ladder.landing_front_x + 0.2, 0.0, ladder.landing_height])
+    q[0:3] = [lower[0] - 0.45, 0.0, lower[2] + 0.65]
+    for name, value in CLIMBING_REFERENCE.items():
+        q[robot.model.idx_qs[robot.model.getJointId(name)]] = value
+    return q
+
+
+def stance_problem(robot: RobotModel, collision: CollisionGeometry, ladder: LadderSpec,
+                   stance: Stance, jaw_stop_rad: float, weights: PostureWeights | None = None,
+                   q_ref: np.ndarray | None = None) -> PostureProblem:
+    """The posture problem of ``stance`` on ``ladder``: its contact targets, clearances against
+    ``collision`` (made for ``ladder``, jaws at ``jaw_stop_rad``) and the reference posture."""
+    if not stance.contacts:
+        raise PlanningError("a stance needs at least one contact")
+    targets = [contact_target(ladder, limb, jaw_stop_rad) for limb in stance.contacts]
+    reference = reference_posture(robot, ladder, stance) if q_ref is None else q_ref
+    return PostureProblem(robot, targets, reference, weights=weights or PostureWeights(),
+                          collision=collision,
+                          clearance_pairs=clearance_pairs(collision, stance))
