@@ -4,7 +4,7 @@ A sequence is a list of stances, each differing from the next by one contact add
 
 * :func:`climbing_sequence` builds one automatically from a :class:`ClimbingPattern` (which limb
   moves next and how many rungs it advances): from standing on the floor, the hands grasp a rung
-  at reaching height, the feet step onto the lowest rungs, then the pattern's moves repeat until
+  at reaching height and the right foot steps onto rung 1, then the pattern's moves repeat until
   both feet stand on the target rung or higher; with ``to_landing``, the feet then step onto the
   landing. Each move of a limb is two changes: remove its contact, add it higher.
 * :func:`user_sequence` checks a user's list of contact changes (teleoperation) from a start
@@ -32,6 +32,7 @@ __all__ = [
     "CLIMBING_PATTERNS",
     "ClimbingPattern",
     "climbing_sequence",
+    "default_pattern",
     "reverse_sequence",
     "user_sequence",
 ]
@@ -52,7 +53,7 @@ class ClimbingPattern:
     """
 
     moves: tuple[tuple[str, int], ...]
-    hand_above_foot_m: tuple[float, float] = (0.45, 1.35)
+    hand_above_foot_m: tuple[float, float] = (1.0, 1.35)
     name: str = "custom"
 
     def __post_init__(self) -> None:
@@ -86,14 +87,22 @@ class ClimbingPattern:
 
 
 CLIMBING_PATTERNS: dict[str, ClimbingPattern] = {
-    # The hands one rung at a time, both before each foot; the feet staggered, two rungs a step.
+    # Each limb in turn, one rung at a time, the feet side by side on one rung every other
+    # step: short reaches, the body upright (for ladders wide enough for two soles).
+    "one_rung": ClimbingPattern((("right_hand", 1), ("left_hand", 1), ("right_foot", 1),
+                                 ("left_foot", 1)), hand_above_foot_m=(1.0, 1.35),
+                                name="one_rung"),
+    # The hands one rung at a time, both before each foot; the feet staggered on two rungs,
+    # stepping two at a time (for ladders too narrow for two soles on a rung).
     "hands_first": ClimbingPattern((("right_hand", 1), ("left_hand", 1), ("right_foot", 2),
                                     ("right_hand", 1), ("left_hand", 1), ("left_foot", 2)),
-                                   name="hands_first"),
-    # Each limb in turn, two rungs at a time: fewer stances, longer reaches.
-    "alternate": ClimbingPattern((("right_hand", 2), ("right_foot", 2), ("left_hand", 2),
-                                  ("left_foot", 2)), name="alternate"),
+                                   hand_above_foot_m=(0.8, 1.4), name="hands_first"),
 }
+
+
+def default_pattern(ladder: LadderSpec) -> ClimbingPattern:
+    """"one_rung" where two soles fit side by side on a rung, else "hands_first"."""
+    return CLIMBING_PATTERNS["one_rung" if _feet_share_rungs(ladder) else "hands_first"]
 
 
 def _feet_share_rungs(ladder: LadderSpec) -> bool:
@@ -129,22 +138,26 @@ def _height(ladder: LadderSpec, surface: str | None) -> float:
     return ladder.landing_height if surface == LANDING else float(ladder.rung_center(level)[2])
 
 
-def _reaches(ladder: LadderSpec, pattern: ClimbingPattern, stance: Stance) -> bool:
-    """Every hand's rung within ``pattern.hand_above_foot_m`` above every foot's surface."""
+def _reaches(ladder: LadderSpec, pattern: ClimbingPattern, stance: Stance, limb: str) -> bool:
+    """``limb`` within ``pattern.hand_above_foot_m`` of the limbs of the other kind: a hand's
+    rung that high above every foot, or a foot that low below every hand."""
     low, high = pattern.hand_above_foot_m
-    feet = [_height(ladder, stance.surface(f)) for f in FEET if stance.surface(f)]
-    hands = [_height(ladder, stance.surface(h)) for h in HANDS if stance.surface(h)]
-    return all(low <= h - f <= high for h in hands for f in feet)
+    others = FEET if limb in HANDS else HANDS
+    mine = _height(ladder, stance.surface(limb))
+    heights = [_height(ladder, stance.surface(o)) for o in others if stance.surface(o)]
+    gaps = [mine - h for h in heights] if limb in HANDS else [h - mine for h in heights]
+    return all(low <= gap <= high for gap in gaps)
 
 
-def climbing_sequence(ladder: LadderSpec, pattern: ClimbingPattern | str = "hands_first",
+def climbing_sequence(ladder: LadderSpec, pattern: ClimbingPattern | str | None = None,
                       target_rung: int | None = None, to_landing: bool = False
                       ) -> list[Stance]:
     """The stances of climbing ``ladder`` from the floor (see the module's docstring).
 
     Args:
         ladder: the known ladder.
-        pattern: a :class:`ClimbingPattern` or the name of one of :data:`CLIMBING_PATTERNS`.
+        pattern: a :class:`ClimbingPattern`, the name of one of :data:`CLIMBING_PATTERNS`, or
+            None for :func:`default_pattern`.
         target_rung: the feet climb until both stand on this rung or higher (default: as high
             as the hands can still hold above them).
         to_landing: then step onto the landing (the ladder must have one); the hands stay on
@@ -154,6 +167,7 @@ def climbing_sequence(ladder: LadderSpec, pattern: ClimbingPattern | str = "hand
         PlanningError: an unknown pattern, a target the ladder lacks or the hands cannot hold
             above, no landing, or a pattern that gets no higher.
     """
+    pattern = default_pattern(ladder) if pattern is None else pattern
     if isinstance(pattern, str):
         if pattern not in CLIMBING_PATTERNS:
             raise PlanningError(f"unknown climbing pattern {pattern!r}; known: "
@@ -176,8 +190,7 @@ def climbing_sequence(ladder: LadderSpec, pattern: ClimbingPattern | str = "hand
     for hand in HANDS:  # the mount: both hands on a rung, then one foot after the other
         stances.append(stances[-1].apply(ContactChange("add", LimbContact(hand, rung(grasp)))))
     share = _feet_share_rungs(ladder)
-    for foot, first in zip(FEET, (1, 2)):  # staggered, as the patterns' two-rung steps keep them
-        _move(stances, foot, rung(first))
+    _move(stances, FEET[0], rung(1))  # the other foot leaves the floor as the pattern says
 
     def feet_level() -> int:
         return min(_level(stances[-1].surface(f)) for f in FEET)
@@ -188,9 +201,11 @@ def climbing_sequence(ladder: LadderSpec, pattern: ClimbingPattern | str = "hand
         cycle += 1
         stance = stances[-1]
         level = _level(stance.surface(limb)) + rungs
+        if stance.surface(limb) == FLOOR:  # off the floor: onto the rung above the other foot
+            level = min(rungs, _level(stance.surface(FEET[1 - FEET.index(limb)])) + 1)
         moved = Stance(tuple(c for c in stance.contacts if c.limb != limb)
                        + (LimbContact(limb, rung(min(level, ladder.n_rungs))),))
-        ok = level <= ladder.n_rungs and _reaches(ladder, pattern, moved)
+        ok = level <= ladder.n_rungs and _reaches(ladder, pattern, moved, limb)
         if limb in FEET:
             other = FEET[1 - FEET.index(limb)]
             ok = ok and (share or level != _level(stance.surface(other)))

@@ -66,6 +66,7 @@ __all__ = [
     "clearance_pairs_for",
     "generate_posture",
     "jaw_motor_torque",
+    "posture_cost",
     "static_torque",
 ]
 
@@ -324,6 +325,23 @@ def jaw_motor_torque(contact: Contact, lam: np.ndarray) -> float:
     if contact.kind != "clamp_on_bar":
         return 0.0
     return float(np.sum(_jaw_torque_rows(contact) @ lam))
+
+
+def posture_cost(problem: PostureProblem, q: np.ndarray, lambdas: dict[str, np.ndarray]) -> float:
+    """The generator's cost at (q, lambda): w_q ||q - q_ref||^2 (w_base on the free flyer)
+    + w_f ||lambda||^2 + w_t sum over the clamps' jaw points of (M . (r_p x F_p))^2; the same
+    terms the SQP's Hessian holds (without the Levenberg damping), so costs of one problem
+    compare across solutions."""
+    w = problem.weights
+    error = pin.difference(problem.robot.model, q, problem.q_ref)
+    cost = w.base * float(error[:6] @ error[:6]) + w.posture * float(error[6:] @ error[6:])
+    for target in problem.contacts:
+        lam = lambdas[target.contact.name]
+        cost += w.force * float(lam @ lam)
+        if target.contact.kind == "clamp_on_bar" and w.clamp_torque > 0:
+            torques = _jaw_torque_rows(target.contact) @ lam
+            cost += w.clamp_torque * float(torques @ torques)
+    return cost
 
 
 # -- clearances ----------------------------------------------------------------------------------

@@ -36,12 +36,17 @@ from models.errors import PlanningError
 from models.hrp2 import gripper as clamp
 from models.hrp2 import spec as hrp2_spec
 from models.ladder_spec import FLOOR, LANDING, LadderSpec
-from models.stance_geometry import CLIMBING_REFERENCE, RUNG_AHEAD_OF_ANKLE_M
+from models.stance_geometry import (
+    CLIMBING_REFERENCE,
+    RUNG_AHEAD_OF_ANKLE_M,
+    foot_half_spacing,
+)
 
 __all__ = [
     "CLAMP_CLEARANCE_TO_STRINGER_M",
     "CLEARANCE_MARGIN_M",
     "contact_target",
+    "nominal_lateral_position",
     "reference_posture",
     "stance_problem",
 ]
@@ -62,9 +67,10 @@ _OWN_GEOMS = {"foot": ("{s}_sole",),
                        "{s}_clamp_jaw")}
 
 
-def _sole_y_range(limb: LimbContact, half_width: float) -> tuple[float, float]:
-    outer = half_width
-    inner = SOLE_MIN_Y_M
+def _sole_y_range(limb: LimbContact, outer: float) -> tuple[float, float]:
+    """The sole site's y range on a rung: on its own side, the sole clear of the centre line
+    (where the other sole may stand) and ``outer`` [m] at most from it."""
+    inner = hrp2_spec.SOLE_HALF_WIDTH_M + SOLE_EDGE_MARGIN_M / 2
     return (-outer, -inner) if limb.side == "r" else (inner, outer)
 
 
@@ -73,8 +79,28 @@ def _plane_target(contact, rotation: np.ndarray, origin: np.ndarray,
     return ContactTarget(contact, "planar", pin.SE3(rotation, origin), rectangle=rectangle)
 
 
-def contact_target(ladder: LadderSpec, limb: LimbContact, jaw_stop_rad: float) -> ContactTarget:
-    """The contact target of ``limb`` on ``ladder`` (see the module's docstring).
+def _band(low: float, high: float, nominal: float, band_m: float | None) -> tuple[float, float]:
+    """[low, high] narrowed to ``nominal`` +- ``band_m`` (None: left as it is)."""
+    if band_m is None:
+        return low, high
+    nominal = float(np.clip(nominal, low, high))
+    return max(low, nominal - band_m), min(high, nominal + band_m)
+
+
+def nominal_lateral_position(ladder: LadderSpec, limb: LimbContact) -> float:
+    """|y| [m] a sole takes on a rung by default: the hips' spacing, or less on a narrow
+    ladder. (The clamps have none: where HRP-2's arms reach a rung depends on the stance.)"""
+    if not limb.is_foot:
+        raise PlanningError(f"{limb.limb}: only the soles have a nominal lateral position")
+    return foot_half_spacing(ladder)
+
+
+def contact_target(ladder: LadderSpec, limb: LimbContact, jaw_stop_rad: float,
+                   lateral_band_m: float | None = None) -> ContactTarget:
+    """The contact target of ``limb`` on ``ladder`` (see the module's docstring). With
+    ``lateral_band_m``, a sole on a rung may slide only that far [m] either side of its
+    :func:`nominal_lateral_position` (the planner's one-by-one mode: a contact placed at the
+    side of its range would leave the next stances no room).
 
     Raises:
         PlanningError: for a surface the ladder lacks, or a contact the robot cannot make
@@ -107,6 +133,9 @@ def contact_target(ladder: LadderSpec, limb: LimbContact, jaw_stop_rad: float) -
                                  np.array([0.0, 0.0, ladder.landing_height]),
                                  (x_min, x_max, low, high))
         low, high = _sole_y_range(limb, half_width - sole_edge)
+        sign = -1.0 if side == "r" else 1.0
+        low, high = _band(low, high, sign * nominal_lateral_position(ladder, limb),
+                          lateral_band_m)
         centre = ladder.rung_center(rung)
         if ladder.rung_profile == "round":
             contact = sole_on_rung(name, side, friction, RUNG_AHEAD_OF_ANKLE_M, half_width)
@@ -138,11 +167,14 @@ def contact_target(ladder: LadderSpec, limb: LimbContact, jaw_stop_rad: float) -
 
 
 def clearance_pairs(collision: CollisionGeometry, stance: Stance,
-                    margin_m: float = CLEARANCE_MARGIN_M) -> list[ClearancePair]:
+                    margin_m: float = CLEARANCE_MARGIN_M,
+                    released: LimbContact | None = None) -> list[ClearancePair]:
     """Every robot geom against every ladder shape, but each contact's own geoms against the
-    surface it touches (the floor is no shape: the soles' heights are the contacts' rows)."""
+    surface it touches (the floor is no shape: the soles' heights are the contacts' rows), and
+    those of the contact just ``released`` (a limb unloaded at its surface: it leaves from
+    there, the transfer is the state machine's)."""
     own: dict[str, set[str]] = {}
-    for limb in stance.contacts:
+    for limb in stance.contacts + ((released,) if released else ()):
         geoms = _OWN_GEOMS["foot" if limb.is_foot else "hand"]
         own.setdefault(limb.surface, set()).update(g.format(s=limb.side) for g in geoms)
     return [ClearancePair(robot_geom, ladder_geom, margin_m)
@@ -173,13 +205,18 @@ def reference_posture(robot: RobotModel, ladder: LadderSpec, stance: Stance) -> 
 
 def stance_problem(robot: RobotModel, collision: CollisionGeometry, ladder: LadderSpec,
                    stance: Stance, jaw_stop_rad: float, weights: PostureWeights | None = None,
-                   q_ref: np.ndarray | None = None) -> PostureProblem:
+                   q_ref: np.ndarray | None = None, released: LimbContact | None = None,
+                   lateral_band_m: float | None = None) -> PostureProblem:
     """The posture problem of ``stance`` on ``ladder``: its contact targets, clearances against
-    ``collision`` (made for ``ladder``, jaws at ``jaw_stop_rad``) and the reference posture."""
+    ``collision`` (made for ``ladder``, jaws at ``jaw_stop_rad``; none for the contact just
+    ``released`` against its surface) and the reference posture; ``lateral_band_m`` as in
+    :func:`contact_target`."""
     if not stance.contacts:
         raise PlanningError("a stance needs at least one contact")
-    targets = [contact_target(ladder, limb, jaw_stop_rad) for limb in stance.contacts]
+    targets = [contact_target(ladder, limb, jaw_stop_rad, lateral_band_m)
+               for limb in stance.contacts]
     reference = reference_posture(robot, ladder, stance) if q_ref is None else q_ref
     return PostureProblem(robot, targets, reference, weights=weights or PostureWeights(),
                           collision=collision,
-                          clearance_pairs=clearance_pairs(collision, stance))
+                          clearance_pairs=clearance_pairs(collision, stance,
+                                                          released=released))

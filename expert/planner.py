@@ -1,0 +1,379 @@
+"""The multi-contact planner (seed paper, II): a contact sequence turned into a plan of
+statically stable postures, off-line, from the known robot and ladder models.
+
+* :func:`plan_climb` plans climbing up a ladder from the floor (the sequence from a climbing
+  pattern, :func:`expert.climbing_pattern.climbing_sequence`), or down it (the reverse plan).
+* :func:`plan_stances` plans any sequence (a user's, :func:`~expert.climbing_pattern.
+  user_sequence`).
+
+Two modes:
+
+* ``"sequential"``: stance by stance. A contact a stance shares with the one before stays where
+  that stance put it (the "fixed" contact model: the limb does not move between the two); a new
+  contact gets its surface's model (planar, cylindrical), so the generator picks where on the
+  surface it goes. Each stance starts from the previous posture with the moving limb's joints
+  reset to the climbing reference, then from the previous posture as it is, then from the
+  stance's own reference posture; the first that converges is kept.
+* ``"global"``: the postures of consecutive stances solved as one problem
+  (:func:`expert.global_posture_generator.generate_postures`), every contact on its surface's
+  model and the contacts that consecutive stances share linked. It starts from the sequential
+  plan and improves it window by window (``global_window`` stances at a time, the stances
+  around a window held); a window's solution replaces the sequential one only when it
+  converges at a lower cost, so the global plan never costs more.
+
+A stance for which no posture converges stops the planner with :class:`PlanInfeasibleError`,
+whose :class:`InfeasibilityReport` names the stance and the constraint that would not hold.
+Every returned plan has passed :func:`expert.plan_checker.check_plan`. Never imports mujoco.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+import pinocchio as pin
+
+from expert.climbing_pattern import (
+    CLIMBING_PATTERNS,
+    ClimbingPattern,
+    climbing_sequence,
+    default_pattern,
+)
+from expert.collision_geometry import CollisionGeometry
+from expert.global_posture_generator import generate_postures
+from expert.plan import Plan, PlannedContact, PlannedStance
+from expert.plan_checker import check_plan
+from expert.posture_generator import (
+    ContactTarget,
+    PostureProblem,
+    PostureResult,
+    PostureWeights,
+    generate_posture,
+    posture_cost,
+)
+from expert.robot_model import RobotModel
+from expert.stance_problem import contact_target, stance_problem
+from expert.stances import ContactChange, LimbContact, Stance
+from models.errors import PlanInfeasibleError, PlanningError
+from models.ladder_spec import LadderSpec
+from models.stance_geometry import CLIMBING_REFERENCE
+
+__all__ = [
+    "MODES",
+    "InfeasibilityReport",
+    "PlannerSettings",
+    "plan_climb",
+    "plan_stances",
+]
+
+MODES = ("sequential", "global")
+# The joints of each limb's chain, by name prefix: reset to the reference when the limb moves.
+LIMB_JOINT_PREFIX = {"right_foot": "RLEG_", "left_foot": "LLEG_", "right_hand": "RARM_",
+                     "left_hand": "LARM_"}
+
+
+@dataclass(frozen=True)
+class PlannerSettings:
+    """Planner knobs.
+
+    Attributes:
+        weights: the posture generator's cost weights.
+        max_iterations: SQP iterations per attempt at one stance.
+        tolerance: the generator's convergence tolerance (m, rad, N, N m).
+        lateral_band_m: in the one-by-one mode, how far [m] a new rung contact may slide
+            either side of its nominal place (None: its whole side of the rung).
+        global_window: stances solved together in the global mode (>= 2).
+        global_max_iterations: SQP iterations per global window.
+    """
+
+    weights: PostureWeights = field(default_factory=PostureWeights)
+    max_iterations: int = 80
+    tolerance: float = 1e-4
+    lateral_band_m: float | None = 0.015
+    global_window: int = 3
+    global_max_iterations: int = 60
+
+    def __post_init__(self) -> None:
+        if self.max_iterations < 1 or self.global_max_iterations < 1:
+            raise PlanningError("max_iterations and global_max_iterations must be >= 1")
+        if self.global_window < 2:
+            raise PlanningError(f"global_window {self.global_window} must be >= 2")
+        if not self.tolerance > 0:
+            raise PlanningError(f"tolerance {self.tolerance} must be > 0")
+
+
+@dataclass(frozen=True)
+class InfeasibilityReport:
+    """Why planning stopped.
+
+    Attributes:
+        stance_index: the first stance (0-based, in sequence order) without a posture.
+        stance: that stance.
+        change: the contact change that leads to it ("" for the first stance).
+        constraint: the residual that would not hold, e.g. "contact:left_hand" (the contact
+            could not be reached), "equilibrium", "torque_limit", "clearance".
+        value: that residual's value at the best attempt [m, rad, N or N m].
+        status: the posture generator's status of the best attempt.
+    """
+
+    stance_index: int
+    stance: Stance
+    change: str
+    constraint: str
+    value: float
+    status: str
+
+    def __str__(self) -> str:
+        after = f" (after: {self.change})" if self.change else ""
+        return (f"no statically stable posture for stance {self.stance_index} [{self.stance}]"
+                f"{after}: {self.constraint} does not hold ({self.value:.3g}); generator: "
+                f"{self.status}")
+
+
+class _Context:
+    """The models a planning run shares: the rigid robot, the ladder's collision geometry
+    with the jaws shut."""
+
+    def __init__(self, ladder: LadderSpec, jaw_stop_rad: float, settings: PlannerSettings,
+                 robot: RobotModel | None) -> None:
+        self.ladder, self.jaw_stop_rad, self.settings = ladder, jaw_stop_rad, settings
+        self.robot = robot or RobotModel.load()
+        self.collision = CollisionGeometry(ladder, self.robot.model)
+        self.collision.set_jaw_angles([jaw_stop_rad, jaw_stop_rad])
+        model = self.robot.model
+        self.reference_joints = {model.idx_qs[model.getJointId(name)]: value
+                                 for name, value in CLIMBING_REFERENCE.items()}
+        self.limb_q_indices = {
+            limb: [model.idx_qs[j] for j in range(2, model.njoints)
+                   if model.names[j].startswith(prefix)]
+            for limb, prefix in LIMB_JOINT_PREFIX.items()}
+
+    def problem(self, stance: Stance, fixed: dict[str, pin.SE3] | None = None,
+                released: LimbContact | None = None, banded: bool = True) -> PostureProblem:
+        """The stance's problem; the limbs of ``fixed`` held at those frame placements; the
+        contact just ``released`` exempt from clearance against its surface; the new rung
+        contacts within the lateral band (``banded``) or anywhere on their side."""
+        band = self.settings.lateral_band_m if banded else None
+        problem = stance_problem(self.robot, self.collision, self.ladder, stance,
+                                 self.jaw_stop_rad, self.settings.weights, released=released,
+                                 lateral_band_m=band)
+        problem.max_iterations = self.settings.max_iterations
+        problem.tolerance = self.settings.tolerance
+        for index, (limb, target) in enumerate(zip(stance.contacts, problem.contacts)):
+            if fixed and limb.limb in fixed:
+                problem.contacts[index] = ContactTarget(target.contact, "fixed",
+                                                        fixed[limb.limb])
+        return problem
+
+    def reset_limb(self, q: np.ndarray, limb: str) -> np.ndarray:
+        """``q`` with ``limb``'s chain at the climbing reference (where it has one)."""
+        q = q.copy()
+        for index in self.limb_q_indices[limb]:
+            if index in self.reference_joints:
+                q[index] = self.reference_joints[index]
+        return q
+
+
+def _frame_placements(robot: RobotModel, q: np.ndarray, problem: PostureProblem,
+                      stance: Stance) -> dict[str, pin.SE3]:
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, q)
+    return {limb.limb: data.oMf[robot.frame_id(target.contact.frame)].copy()
+            for limb, target in zip(stance.contacts, problem.contacts)}
+
+
+def _planned_stance(ctx: _Context, stance: Stance, problem: PostureProblem,
+                    result: PostureResult) -> PlannedStance:
+    placements = _frame_placements(ctx.robot, result.q, problem, stance)
+    contacts = []
+    for limb, target in zip(stance.contacts, problem.contacts):
+        contact = target.contact
+        contacts.append(PlannedContact(
+            limb.limb, limb.surface, contact.kind, target.model, contact.frame,
+            contact.points.copy(), contact.normals.copy(), result.forces[contact.name].copy(),
+            placements[limb.limb].homogeneous.copy(), contact.friction))
+    return PlannedStance(stance, result.q.copy(), contacts, result.tau.copy(),
+                         posture_cost(problem, result.q, result.lambdas), dict(result.residuals),
+                         result.iterations, result.solve_time_ms)
+
+
+def _report(index: int, stances: list[Stance], result: PostureResult) -> InfeasibilityReport:
+    residuals = {k: v for k, v in result.residuals.items() if k != "step"}
+    worst = max(residuals, key=residuals.get)
+    change = str(stances[index - 1].change_to(stances[index])) if index > 0 else ""
+    return InfeasibilityReport(index, stances[index], change, worst, residuals[worst],
+                               result.status)
+
+
+def _solve_sequential(ctx: _Context, stances: list[Stance], q_start: np.ndarray | None
+                      ) -> list[tuple[PostureProblem, PostureResult]]:
+    solved: list[tuple[PostureProblem, PostureResult]] = []
+    q_previous = q_start
+    for index, stance in enumerate(stances):
+        fixed = None
+        inits: list[np.ndarray] = []
+        released = _released(stances, index)
+        if solved:
+            before, before_result = solved[-1][0], solved[-1][1]
+            previous_stance = stances[index - 1]
+            placements = _frame_placements(ctx.robot, before_result.q, before, previous_stance)
+            fixed = {limb: placements[limb] for limb in stance.limbs
+                     if previous_stance.surface(limb) == stance.surface(limb)}
+            change = previous_stance.change_to(stance)
+            if change.kind == "add":
+                inits.append(ctx.reset_limb(q_previous, change.contact.limb))
+            inits.append(q_previous)
+        elif q_start is not None:
+            inits.append(q_start)
+        problem = ctx.problem(stance, fixed, released)
+        inits.append(problem.q_ref)
+        best = None
+        for q_init in _initial_guesses(problem, inits):
+            result = generate_posture(problem, q_init)
+            if result.converged:
+                best = result
+                break
+            if best is None or _badness(result) < _badness(best):
+                best = result
+        if not best.converged:
+            raise PlanInfeasibleError(_report(index, stances, best))
+        solved.append((problem, best))
+        q_previous = best.q
+    return solved
+
+
+def _initial_guesses(problem: PostureProblem, inits: list[np.ndarray]):
+    """The guesses to start ``problem`` from, lazily: each of ``inits``, then the first of
+    them carried to the contacts without clearances (the clearance rows can hold a limb
+    behind a rung on its way to the next one; from the contacts, they push it out)."""
+    yield from inits
+    free = replace(problem, clearance_pairs=[])
+    result = generate_posture(free, inits[0])
+    if result.residuals.get("equilibrium", np.inf) < 1.0:
+        yield result.q
+
+
+def _released(stances: list[Stance], index: int) -> LimbContact | None:
+    """The contact removed on the way into stance ``index``, if that change is a removal."""
+    if index == 0:
+        return None
+    change: ContactChange = stances[index - 1].change_to(stances[index])
+    return change.contact if change.kind == "remove" else None
+
+
+def _badness(result: PostureResult) -> float:
+    return max(v for k, v in result.residuals.items() if k != "step")
+
+
+def _improve_globally(ctx: _Context, stances: list[Stance],
+                      solved: list[tuple[PostureProblem, PostureResult]]
+                      ) -> list[tuple[PostureProblem, PostureResult]]:
+    """Window by window, the stances solved together with their surfaces' contact models and
+    shared contacts linked; the stances around a window hold the contacts they share with it
+    (fixed). A window's solution is kept only if it converged at a lower total cost."""
+    settings = ctx.settings
+    solved = list(solved)
+    window = settings.global_window
+    for start in range(0, len(stances) - 1, window - 1):
+        stop = min(start + window, len(stances))
+        problems = []
+        for index in range(start, stop):
+            fixed = {}
+            for neighbour in (index - 1, index + 1):
+                if start <= neighbour < stop or not 0 <= neighbour < len(stances):
+                    continue  # inside the window: linked; or no such stance
+                n_problem, n_result = solved[neighbour]
+                placements = _frame_placements(ctx.robot, n_result.q, n_problem,
+                                               stances[neighbour])
+                fixed.update({limb: placements[limb] for limb in stances[index].limbs
+                              if stances[neighbour].surface(limb)
+                              == stances[index].surface(limb)})
+            problem = ctx.problem(stances[index], fixed, _released(stances, index),
+                                  banded=False)
+            problem.max_iterations = settings.global_max_iterations
+            problems.append(problem)
+        result = generate_postures(problems, None, [solved[i][1].q for i in range(start, stop)])
+        if not result.converged:
+            continue
+        old = sum(posture_cost(solved[i][0], solved[i][1].q, solved[i][1].lambdas)
+                  for i in range(start, stop))
+        new = sum(posture_cost(p, r.q, r.lambdas) for p, r in zip(problems, result.stances))
+        if new < old:
+            for offset, (problem, stance_result) in enumerate(zip(problems, result.stances)):
+                solved[start + offset] = (problem, stance_result)
+    return solved
+
+
+def plan_stances(ladder: LadderSpec, stances: list[Stance], *, jaw_stop_rad: float,
+                 mode: str = "sequential", direction: str = "up",
+                 pattern: ClimbingPattern | None = None,
+                 settings: PlannerSettings | None = None, robot: RobotModel | None = None,
+                 q_start: np.ndarray | None = None) -> Plan:
+    """The plan of the contact sequence ``stances`` on ``ladder``.
+
+    Args:
+        ladder: the known ladder.
+        stances: the sequence, each one contact change from the next.
+        jaw_stop_rad: the shut clamps' jaw angle (the gripper preset's ``jaw_stop_rad``).
+        mode: "sequential" or "global" (see the module's docstring).
+        direction: recorded in the plan ("up" or "down").
+        pattern: recorded in the plan (None for a user sequence).
+        settings: planner knobs; robot: the rigid model (loaded if None).
+        q_start: (nq,) an initial guess for the first stance (the robot's current posture).
+
+    Raises:
+        PlanningError: bad input (an unknown mode, stances not one change apart, surfaces the
+            ladder lacks).
+        PlanInfeasibleError: a stance without a statically stable posture (its report names
+            the stance and the constraint).
+    """
+    if mode not in MODES:
+        raise PlanningError(f"planning mode {mode!r}; allowed: {MODES}")
+    if not stances:
+        raise PlanningError("a plan needs at least one stance")
+    for before, after in zip(stances, stances[1:]):
+        before.change_to(after)
+    for stance in stances:
+        for limb in stance.contacts:
+            contact_target(ladder, limb, jaw_stop_rad)  # raises on a surface it cannot use
+    settings = settings or PlannerSettings()
+    started = time.perf_counter()
+    ctx = _Context(ladder, jaw_stop_rad, settings, robot)
+    solved = _solve_sequential(ctx, stances, q_start)
+    if mode == "global" and len(stances) > 1:
+        solved = _improve_globally(ctx, stances, solved)
+    planned = [_planned_stance(ctx, stance, problem, result)
+               for stance, (problem, result) in zip(stances, solved)]
+    model = ctx.robot.model
+    plan = Plan(ladder, jaw_stop_rad, direction, mode,
+                [model.names[j] for j in range(2, model.njoints)], planned,
+                pattern.to_dict() if pattern is not None else None,
+                time.perf_counter() - started)
+    report = check_plan(plan, ctx.robot)
+    if not report.passed:
+        raise PlanningError(f"the planner's own plan fails the checker: {report}")
+    return plan
+
+
+def plan_climb(ladder: LadderSpec, *, jaw_stop_rad: float, direction: str = "up",
+               pattern: ClimbingPattern | str | None = None, target_rung: int | None = None,
+               to_landing: bool = False, mode: str = "sequential",
+               settings: PlannerSettings | None = None, robot: RobotModel | None = None
+               ) -> Plan:
+    """Plans climbing ``ladder`` up from the floor to ``target_rung`` (or onto the landing),
+    or, with ``direction="down"``, the reverse plan: from there down to the floor.
+
+    See :func:`plan_stances` for the other arguments and the errors."""
+    if direction not in ("up", "down"):
+        raise PlanningError(f"direction {direction!r}; allowed: 'up', 'down'")
+    pattern = default_pattern(ladder) if pattern is None else pattern
+    if isinstance(pattern, str):
+        if pattern not in CLIMBING_PATTERNS:
+            raise PlanningError(f"unknown climbing pattern {pattern!r}; known: "
+                                f"{sorted(CLIMBING_PATTERNS)}")
+        pattern = CLIMBING_PATTERNS[pattern]
+    stances = climbing_sequence(ladder, pattern, target_rung, to_landing)
+    plan = plan_stances(ladder, stances, jaw_stop_rad=jaw_stop_rad, mode=mode, direction="up",
+                        pattern=pattern, settings=settings, robot=robot)
+    return plan.reversed() if direction == "down" else plan
