@@ -177,11 +177,24 @@ class CollisionGeometry:
         self._request.enable_signed_distance = True
         self._ladder_transforms = {name: s.transform for name, s in self.ladder_shapes.items()}
         self._point = coal.Sphere(0.0)
+        capsules = [_bounding_capsule(shape) for shape in self.ladder_shapes.values()]
+        self._ladder_capsules = (np.array([c[0] for c in capsules]).reshape(-1, 3),
+                                 np.array([c[1] for c in capsules]).reshape(-1, 3),
+                                 np.array([c[2] for c in capsules]))
         self._cache_entries()
 
     def _cache_entries(self) -> None:
         self._robot_entries = {obj.name: (obj.geometry, obj.parentJoint, obj.placement.copy())
                                for obj in self.geometry_model.geometryObjects}
+        # Broad phase: a bounding sphere per robot geom (centre in its joint's frame), a
+        # bounding capsule (segment and radius, world) per ladder shape.
+        spheres = [_bounding_sphere(obj.geometry) for obj in self.geometry_model.geometryObjects]
+        self._sphere_joints = [int(obj.parentJoint)
+                               for obj in self.geometry_model.geometryObjects]
+        self._sphere_centres = np.array([
+            obj.placement.act(centre)
+            for obj, (centre, _) in zip(self.geometry_model.geometryObjects, spheres)])
+        self._sphere_radii = np.array([radius for _, radius in spheres])
 
     def set_jaw_angles(self, angles) -> None:
         """Places the jaw geoms (``r_clamp_jaw``, ``l_clamp_jaw``) at the jaw angles [rad],
@@ -201,6 +214,25 @@ class CollisionGeometry:
                 placements[parent].actInv(placements[jaw]) * placement)
         if hasattr(self, "_robot_entries"):
             self._cache_entries()
+
+    # -- broad phase --------------------------------------------------------------------------
+    def distance_lower_bounds(self, data: pin.Data) -> np.ndarray:
+        """(n_robot, n_ladder) lower bounds [m] of the distance between each robot geom
+        (``robot_names`` order) and each ladder shape (``ladder_names`` order), from bounding
+        spheres and capsules: a pair whose bound exceeds a threshold is that far apart at
+        least, without a coal query."""
+        if not self.ladder_shapes:
+            return np.zeros((len(self._sphere_radii), 0))
+        centres = np.array([data.oMi[joint].act(centre) for joint, centre in
+                            zip(self._sphere_joints, self._sphere_centres)])
+        starts, ends, radii = self._ladder_capsules
+        segment = ends - starts  # (m, 3)
+        offsets = centres[:, None, :] - starts[None, :, :]  # (n, m, 3)
+        length2 = np.maximum(np.sum(segment * segment, axis=1), 1e-12)
+        t = np.clip(np.einsum("nmk,mk->nm", offsets, segment) / length2, 0.0, 1.0)
+        closest = starts[None] + t[..., None] * segment[None]
+        gaps = np.linalg.norm(centres[:, None, :] - closest, axis=2)
+        return gaps - self._sphere_radii[:, None] - radii[None, :]
 
     # -- names --------------------------------------------------------------------------------
     @property
@@ -321,6 +353,30 @@ class CollisionGeometry:
             if witness.distance < below:
                 results.append(witness)
         return results
+
+
+def _local_box(shape: coal.ShapeBase) -> tuple[np.ndarray, np.ndarray]:
+    """(centre, half extents) of a shape's local axis-aligned bounding box."""
+    shape.computeLocalAABB()
+    box = shape.aabb_local
+    low, high = np.array(box.min_), np.array(box.max_)
+    return 0.5 * (low + high), 0.5 * (high - low)
+
+
+def _bounding_sphere(shape: coal.ShapeBase) -> tuple[np.ndarray, float]:
+    """(centre in the shape's frame, radius) of a sphere around the shape."""
+    centre, half = _local_box(shape)
+    return centre, float(np.linalg.norm(half))
+
+
+def _bounding_capsule(shape: LadderShape) -> tuple[np.ndarray, np.ndarray, float]:
+    """(start, end, radius), world: a capsule around the shape, along its longest axis."""
+    centre, half = _local_box(shape.shape)
+    axis = int(np.argmax(half))
+    along = np.zeros(3)
+    along[axis] = half[axis]
+    radius = float(np.linalg.norm(np.delete(half, axis)))
+    return (shape.placement.act(centre - along), shape.placement.act(centre + along), radius)
 
 
 def _rotation(axis: np.ndarray, angle: float) -> np.ndarray:

@@ -54,7 +54,7 @@ from expert.posture_generator import (
 )
 from expert.robot_model import RobotModel
 from expert.stance_problem import contact_target, stance_problem
-from expert.stances import ContactChange, LimbContact, Stance
+from expert.stances import ContactChange, LimbContact, Stance, rung_index
 from models.errors import PlanInfeasibleError, PlanningError
 from models.ladder_spec import LadderSpec
 from models.stance_geometry import CLIMBING_REFERENCE
@@ -221,6 +221,9 @@ def _solve_sequential(ctx: _Context, stances: list[Stance], q_start: np.ndarray 
             fixed = {limb: placements[limb] for limb in stance.limbs
                      if previous_stance.surface(limb) == stance.surface(limb)}
             change = previous_stance.change_to(stance)
+            periodic = _periodic_guess(ctx.ladder, stances, solved, index)
+            if periodic is not None:
+                inits.append(periodic)
             if change.kind == "add":
                 inits.append(ctx.reset_limb(q_previous, change.contact.limb))
             inits.append(q_previous)
@@ -230,7 +233,8 @@ def _solve_sequential(ctx: _Context, stances: list[Stance], q_start: np.ndarray 
         inits.append(problem.q_ref)
         best = None
         for q_init in _initial_guesses(problem, inits):
-            result = generate_posture(problem, q_init)
+            q_init, lambda_init = q_init if isinstance(q_init, tuple) else (q_init, None)
+            result = generate_posture(problem, q_init, lambda_init)
             if result.converged:
                 best = result
                 break
@@ -243,13 +247,49 @@ def _solve_sequential(ctx: _Context, stances: list[Stance], q_start: np.ndarray 
     return solved
 
 
+PERIOD_SEARCH_STANCES = 16  # how far back a climb's repeating stance is looked for
+
+
+def _rung_offset(a: Stance, b: Stance) -> int | None:
+    """k if every limb of ``b`` is on the rung k above its rung in ``a`` (same limbs, all on
+    rungs, k != 0), else None."""
+    if a.limbs != b.limbs:
+        return None
+    offsets = set()
+    for limb in a.limbs:
+        ra, rb = rung_index(a.surface(limb)), rung_index(b.surface(limb))
+        if ra is None or rb is None:
+            return None
+        offsets.add(rb - ra)
+    return offsets.pop() if len(offsets) == 1 and 0 not in offsets else None
+
+
+def _periodic_guess(ladder: LadderSpec, stances: list[Stance],
+                    solved: list[tuple[PostureProblem, PostureResult]], index: int
+                    ) -> tuple[np.ndarray, np.ndarray] | None:
+    """A climb repeats itself: stance ``index`` is an earlier stance k rungs higher, reached by
+    the same change. That stance's posture carried k rungs up the ladder's axis (the ladder is
+    the same there), with its forces, is then a guess (q, lambda) that converges at once."""
+    for j in range(index - 1, max(index - PERIOD_SEARCH_STANCES, 1) - 1, -1):
+        k = _rung_offset(stances[j], stances[index])
+        if k is None or _rung_offset(stances[j - 1], stances[index - 1]) != k:
+            continue
+        problem, result = solved[j]
+        q = result.q.copy()
+        q[:3] += k * ladder.pitch * np.array([ladder.cot_angle, 0.0, 1.0])
+        lam = np.concatenate([result.lambdas[t.contact.name] for t in problem.contacts])
+        return q, lam
+    return None
+
+
 def _initial_guesses(problem: PostureProblem, inits: list[np.ndarray]):
     """The guesses to start ``problem`` from, lazily: each of ``inits``, then the first of
     them carried to the contacts without clearances (the clearance rows can hold a limb
     behind a rung on its way to the next one; from the contacts, they push it out)."""
     yield from inits
     free = replace(problem, clearance_pairs=[])
-    result = generate_posture(free, inits[0])
+    first = inits[0][0] if isinstance(inits[0], tuple) else inits[0]
+    result = generate_posture(free, first)
     if result.residuals.get("equilibrium", np.inf) < 1.0:
         yield result.q
 

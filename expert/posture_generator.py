@@ -376,7 +376,14 @@ def _clearance_rows(problem: PostureProblem, activation_m: float) -> tuple[_Rows
     listed pair's deficit max(margin - d, 0)."""
     robot, collision = problem.robot, problem.collision
     rows, values, lower, deficits = [], [], [], []
+    bounds = collision.distance_lower_bounds(robot.data)
+    robot_index = {name: i for i, name in enumerate(collision.robot_names)}
+    ladder_index = {name: j for j, name in enumerate(collision.ladder_names)}
     for pair in problem.clearance_pairs:
+        j = ladder_index.get(pair.other_geom)
+        if j is not None and bounds[robot_index[pair.robot_geom], j] > pair.margin_m + activation_m:
+            deficits.append(0.0)  # farther than the bound: no row, no deficit
+            continue
         result = collision.distance(robot.data, pair.robot_geom, pair.other_geom)
         deficits.append(max(pair.margin_m - result.distance, 0.0))
         if result.distance > pair.margin_m + activation_m:
@@ -632,8 +639,11 @@ class TrustRegion:
             self.radius = min(self.GROW * self.radius, self.largest)
 
 
-def generate_posture(problem: PostureProblem, q_init: np.ndarray) -> PostureResult:
+def generate_posture(problem: PostureProblem, q_init: np.ndarray,
+                     lambda_init: np.ndarray | None = None) -> PostureResult:
     """Solves ``problem`` from ``q_init`` (nq,) by SQP; see the module's docstring.
+    ``lambda_init`` (the contacts' cone weights, in contact order) warm-starts the forces;
+    zero by default.
 
     Never raises on non-convergence (the status says so and names the worst residual).
 
@@ -645,7 +655,14 @@ def generate_posture(problem: PostureProblem, q_init: np.ndarray) -> PostureResu
     started = time.perf_counter()
     robot, targets = problem.robot, problem.contacts
     q = pin.normalize(robot.model, q_init.copy())
-    lam = np.zeros(sum(t.contact.n_lambda for t in targets))
+    n_lambda = sum(t.contact.n_lambda for t in targets)
+    lam = np.zeros(n_lambda)
+    if lambda_init is not None:
+        lambda_init = np.asarray(lambda_init, dtype=float)
+        if lambda_init.shape != (n_lambda,) or not np.all(np.isfinite(lambda_init)):
+            raise ControllerError(f"lambda_init must be {n_lambda} finite values, got shape "
+                                  f"{lambda_init.shape}")
+        lam = np.maximum(lambda_init, 0.0)
     step = np.inf
     failure = ""
     iterations = 0
