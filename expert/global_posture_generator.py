@@ -42,6 +42,9 @@ import pinocchio as pin
 import proxsuite
 
 from expert.posture_generator import (
+    QP_EPS_ABS,
+    QP_MAX_ITER,
+    QP_MAX_ITER_IN,
     PostureProblem,
     PostureResult,
     _check_problem,
@@ -181,9 +184,9 @@ def _global_step(problems, qs, lams, shared, penalty_only=False):
     lower = np.concatenate([b.lower for b in blocks])
     upper = np.concatenate([b.upper for b in blocks])
     qp = proxsuite.proxqp.dense.QP(n, A.shape[0], C.shape[0], True)
-    qp.settings.eps_abs = 1e-9
-    qp.settings.max_iter = 1000
-    qp.settings.max_iter_in = 200
+    qp.settings.eps_abs = QP_EPS_ABS
+    qp.settings.max_iter = QP_MAX_ITER
+    qp.settings.max_iter_in = QP_MAX_ITER_IN
     qp.settings.verbose = False
     qp.init(H, g, A, np.concatenate(b_parts), C, np.concatenate(cl_parts),
             np.concatenate(cu_parts), lower, upper)

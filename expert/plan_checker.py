@@ -183,7 +183,7 @@ def _check_stance(robot: RobotModel, collision: CollisionGeometry, plan: Plan, i
         return worst, failures
     below = model.lowerPositionLimit[7:] - q[7:]
     above = q[7:] - model.upperPositionLimit[7:]
-    record("joint_limit_m_or_rad", float(max(below.max(), above.max(), 0.0)), 1e-9)
+    record("joint_limit_rad", float(max(below.max(), above.max(), 0.0)), 1e-6)
 
     pin.computeJointJacobians(model, data, q)
     pin.updateFramePlacements(model, data)

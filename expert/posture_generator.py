@@ -76,6 +76,12 @@ CONTACT_MODELS = ("fixed", "planar", "cylindrical")
 JAW_HINGE_IN_CLAMP_M = np.array([clamp.JAW_HINGE_X, 0.0, clamp.JAW_HINGE_Z - clamp.GRIP_SITE_Z])
 JAW_MOTOR_AXIS_IN_CLAMP = np.array([0.0, -1.0, 0.0])
 QP_INFINITY = 1e20
+# proxsuite settings of every SQP step. Bounded: proxsuite can stall on degenerate (redundant)
+# rows; an unsolved step is retried with the contacts as penalties or reported as not
+# converged, never waited on (the steps that solve take tens of iterations).
+QP_EPS_ABS = 1e-8
+QP_MAX_ITER = 300
+QP_MAX_ITER_IN = 100
 
 
 @dataclass
@@ -567,11 +573,9 @@ def _qp_step(problem: PostureProblem, q: np.ndarray, lam: np.ndarray, penalty_on
     block = _stance_block(problem, q, lam, penalty_only, step_limit)
     n = block.H.shape[0]
     qp = proxsuite.proxqp.dense.QP(n, block.A.shape[0], block.C.shape[0], True)
-    qp.settings.eps_abs = 1e-9
-    # Bounded: proxsuite can stall on degenerate (redundant) rows; an unsolved step is retried
-    # or reported as not converged, never waited on.
-    qp.settings.max_iter = 1000
-    qp.settings.max_iter_in = 200
+    qp.settings.eps_abs = QP_EPS_ABS
+    qp.settings.max_iter = QP_MAX_ITER
+    qp.settings.max_iter_in = QP_MAX_ITER_IN
     qp.settings.verbose = False
     qp.init(block.H, block.g, block.A, block.b, block.C, block.c_lower, block.c_upper,
             block.lower, block.upper)
