@@ -4,7 +4,8 @@ A sequence is a list of stances, each differing from the next by one contact add
 
 * :func:`climbing_sequence` builds one automatically from a :class:`ClimbingPattern` (which limb
   moves next and how many rungs it advances): from standing on the floor, the hands grasp a rung
-  at reaching height and the right foot steps onto rung 1, then the pattern's moves repeat until
+  at reaching height and the feet step onto rung 1 (or rungs 1 and 2 when two soles do not fit
+  on one), then the pattern's moves repeat until
   both feet stand on the target rung or higher; with ``to_landing``, the feet then step onto the
   landing. Each move of a limb is two changes: remove its contact, add it higher.
 * :func:`user_sequence` checks a user's list of contact changes (teleoperation) from a start
@@ -190,7 +191,8 @@ def climbing_sequence(ladder: LadderSpec, pattern: ClimbingPattern | str | None 
     for hand in HANDS:  # the mount: both hands on a rung, then one foot after the other
         stances.append(stances[-1].apply(ContactChange("add", LimbContact(hand, rung(grasp)))))
     share = _feet_share_rungs(ladder)
-    _move(stances, FEET[0], rung(1))  # the other foot leaves the floor as the pattern says
+    _move(stances, FEET[0], rung(1))
+    _move(stances, FEET[1], rung(1 if share else 2))
 
     def feet_level() -> int:
         return min(_level(stances[-1].surface(f)) for f in FEET)

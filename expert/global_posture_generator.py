@@ -47,6 +47,7 @@ from expert.posture_generator import (
     QP_MAX_ITER_IN,
     PostureProblem,
     PostureResult,
+    TrustRegion,
     _check_problem,
     _frame_jacobian_world,
     _posture_result,
@@ -141,9 +142,11 @@ def _linking_residuals(problems, qs, shared) -> dict[str, float]:
 
 # -- the global QP ---------------------------------------------------------------------------
 
-def _global_step(problems, qs, lams, shared, penalty_only=False):
-    """One stacked QP: returns per stance (dq_i, lambda_i), or None if it failed."""
-    blocks = [_stance_block(p, q, lam, penalty_only) for p, q, lam in zip(problems, qs, lams)]
+def _global_step(problems, qs, lams, shared, penalty_only=False, step_limit=None):
+    """One stacked QP: returns per stance (dq_i, lambda_i), or None if it failed.
+    ``step_limit``: the trust region's radius (default: each problem's ``max_step``)."""
+    blocks = [_stance_block(p, q, lam, penalty_only, step_limit)
+              for p, q, lam in zip(problems, qs, lams)]
     sizes = [b.g.size for b in blocks]
     offsets = np.concatenate([[0], np.cumsum(sizes)])
     n = int(offsets[-1])
@@ -170,7 +173,8 @@ def _global_step(problems, qs, lams, shared, penalty_only=False):
         nv_i, nv_j = rows_i.shape[1], rows_j.shape[1]
         rows[:, offsets[i]:offsets[i] + nv_i] = rows_i
         rows[:, offsets[i + 1]:offsets[i + 1] + nv_j] = rows_j
-        reach = 0.5 * min(problems[i].max_step, problems[i + 1].max_step)
+        reach = 0.5 * min(problems[i].max_step, problems[i + 1].max_step,
+                          step_limit if step_limit is not None else np.inf)
         if penalty_only or np.max(np.abs(value)) > reach:
             weight = min(problems[i].weights.contact_penalty,
                          problems[i + 1].weights.contact_penalty)
@@ -277,13 +281,16 @@ def generate_postures(problems: list[PostureProblem], shared: list[SharedContact
         linking = _linking_residuals(problems, qs, shared)
         return not linking or max(linking.values()) < link_tolerance
 
+    trust = TrustRegion(max(p.max_step for p in problems), 0.5 * link_tolerance)
     for iterations in range(1, max_iterations + 1):
-        solution = _global_step(problems, qs, lams, shared)
+        solution = _global_step(problems, qs, lams, shared, step_limit=trust.radius)
         if solution is None:
-            solution = _global_step(problems, qs, lams, shared, penalty_only=True)
+            solution = _global_step(problems, qs, lams, shared, penalty_only=True,
+                                    step_limit=trust.radius)
         if solution is None:
             failure = "qp_failed"
             break
+        trust.update(np.concatenate([dq for dq, _ in solution]))
         for k, (problem, (dq, lam)) in enumerate(zip(problems, solution)):
             qs[k] = pin.integrate(problem.robot.model, qs[k], dq)
             lams[k] = lam

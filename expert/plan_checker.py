@@ -227,7 +227,17 @@ def _check_stance(robot: RobotModel, collision: CollisionGeometry, plan: Plan, i
     return worst, failures
 
 
-def _check_shared(plan: Plan, tol: _Tolerances) -> list[CheckFailure]:
+def _distance_off_bar(ladder: LadderSpec, surface: str, a: pin.SE3, b: pin.SE3) -> float:
+    """How far [m] frame placement b is from a turned about the bar of ``surface`` (a rung,
+    along world y through its centre): 0 when b is a about the bar."""
+    centre = ladder.rung_center(rung_index(surface))
+    offset_a, offset_b = a.translation - centre, b.translation - centre
+    along = abs(offset_a[1] - offset_b[1])
+    radial = abs(np.hypot(offset_a[0], offset_a[2]) - np.hypot(offset_b[0], offset_b[2]))
+    return float(np.hypot(along, radial))
+
+
+def _check_shared(plan: Plan, tol: _Tolerances, held_turn_rad: float) -> list[CheckFailure]:
     failures = []
     for index, (before, after) in enumerate(zip(plan.stances, plan.stances[1:])):
         for contact in after.contacts:
@@ -237,6 +247,14 @@ def _check_shared(plan: Plan, tol: _Tolerances) -> list[CheckFailure]:
             b = pin.SE3(contact.placement_world)
             moved = float(np.linalg.norm(a.translation - b.translation))
             turned = float(np.linalg.norm(pin.log3(a.rotation.T @ b.rotation)))
+            if contact.model == "cylindrical":
+                # On a round bar the frame may turn about the bar (its y axis) in place, by
+                # up to held_turn_rad; its origin, off the axis, moves on a circle about it.
+                moved = _distance_off_bar(plan.ladder, contact.surface, a, b)
+                if turned > tol.angle_rad + held_turn_rad:
+                    failures.append(CheckFailure(index + 1, "shared_contact_turned_rad",
+                                                 turned, held_turn_rad, contact.limb))
+                turned = _axis_angle(a.rotation[:, 1], b.rotation[:, 1])
             if moved > tol.position_m or turned > tol.angle_rad:
                 failures.append(CheckFailure(index + 1, "shared_contact_moved_m", moved,
                                              tol.position_m, f"{contact.limb} "
@@ -247,7 +265,7 @@ def _check_shared(plan: Plan, tol: _Tolerances) -> list[CheckFailure]:
 def check_plan(plan: Plan, robot: RobotModel | None = None, *, position_tol_m: float = 1e-3,
                angle_tol_rad: float = np.deg2rad(1.0), equilibrium_tol: float = 1e-2,
                margin_m: float = 0.01, distance_tol_m: float = 1e-3,
-               force_tol_n: float = 1e-3) -> PlanCheckReport:
+               force_tol_n: float = 1e-3, held_turn_rad: float = 0.5) -> PlanCheckReport:
     """Checks every stance of ``plan`` (see the module's docstring).
 
     Args:
@@ -258,6 +276,8 @@ def check_plan(plan: Plan, robot: RobotModel | None = None, *, position_tol_m: f
         margin_m / distance_tol_m: the clearance every non-contact pair keeps, less the
             tolerance.
         force_tol_n: how far a point force may lie outside its cone [N].
+        held_turn_rad: how far a contact on a round rung may turn about it between two
+            stances that share it.
     """
     robot = robot or RobotModel.load()
     collision = CollisionGeometry(plan.ladder, robot.model)
@@ -274,5 +294,5 @@ def check_plan(plan: Plan, robot: RobotModel | None = None, *, position_tol_m: f
         worst, failures = _check_stance(robot, collision, plan, index, tol)
         report.worst.append(worst)
         report.failures += failures
-    report.failures += _check_shared(plan, tol)
+    report.failures += _check_shared(plan, tol, held_turn_rad)
     return report

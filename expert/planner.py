@@ -9,7 +9,7 @@ statically stable postures, off-line, from the known robot and ladder models.
 Two modes:
 
 * ``"sequential"``: stance by stance. A contact a stance shares with the one before stays where
-  that stance put it (the "fixed" contact model: the limb does not move between the two); a new
+  that stance put it (:func:`held_target`: the limb does not move between the two); a new
   contact gets its surface's model (planar, cylindrical), so the generator picks where on the
   surface it goes. Each stance starts from the previous posture with the moving limb's joints
   reset to the climbing reference, then from the previous posture as it is, then from the
@@ -49,11 +49,12 @@ from expert.posture_generator import (
     PostureProblem,
     PostureResult,
     PostureWeights,
+    _normal_to_bar_in_frame,
     generate_posture,
     posture_cost,
 )
 from expert.robot_model import RobotModel
-from expert.stance_problem import contact_target, stance_problem
+from expert.stance_problem import LIMB_JOINT_PREFIX, contact_target, stance_problem
 from expert.stances import ContactChange, LimbContact, Stance, rung_index
 from models.errors import PlanInfeasibleError, PlanningError
 from models.ladder_spec import LadderSpec
@@ -68,9 +69,21 @@ __all__ = [
 ]
 
 MODES = ("sequential", "global")
-# The joints of each limb's chain, by name prefix: reset to the reference when the limb moves.
-LIMB_JOINT_PREFIX = {"right_foot": "RLEG_", "left_foot": "LLEG_", "right_hand": "RARM_",
-                     "left_hand": "LARM_"}
+
+
+@dataclass(frozen=True)
+class Strategy:
+    """Choices of one-by-one planning.
+
+    Attributes:
+        standing_hand_band: where the clamps grasp the rung reached from the floor: (|y|,
+            band) [m] from the ladder's centre line, or None for anywhere on their side.
+        mirror_partner: a limb joining its partner on a surface starts from the mirror image
+            of the partner's pose (before the climbing reference).
+    """
+
+    standing_hand_band: tuple[float, float] | None
+    mirror_partner: bool
 
 
 @dataclass(frozen=True)
@@ -81,8 +94,12 @@ class PlannerSettings:
         weights: the posture generator's cost weights.
         max_iterations: SQP iterations per attempt at one stance.
         tolerance: the generator's convergence tolerance (m, rad, N, N m).
-        lateral_band_m: in the one-by-one mode, how far [m] a new rung contact may slide
+        lateral_band_m: in the one-by-one mode, how far [m] a new sole on a rung may slide
             either side of its nominal place (None: its whole side of the rung).
+        strategies: the one-by-one strategies tried in turn until a plan is found (a
+            :class:`Strategy` each). One-by-one planning is greedy: a contact stays where the
+            stance that made it put it, and a choice that suits that stance can leave a later
+            one without a posture; another strategy makes other choices.
         global_window: stances solved together in the global mode (>= 2).
         global_max_iterations: SQP iterations per global window.
     """
@@ -91,12 +108,17 @@ class PlannerSettings:
     max_iterations: int = 80
     tolerance: float = 1e-4
     lateral_band_m: float | None = 0.015
+    strategies: tuple[Strategy, ...] = (
+        Strategy((0.12, 0.04), False), Strategy(None, False), Strategy((0.12, 0.04), True),
+        Strategy(None, True))
     global_window: int = 3
     global_max_iterations: int = 60
 
     def __post_init__(self) -> None:
         if self.max_iterations < 1 or self.global_max_iterations < 1:
             raise PlanningError("max_iterations and global_max_iterations must be >= 1")
+        if not self.strategies:
+            raise PlanningError("strategies needs at least one entry")
         if self.global_window < 2:
             raise PlanningError(f"global_window {self.global_window} must be >= 2")
         if not self.tolerance > 0:
@@ -131,6 +153,20 @@ class InfeasibilityReport:
                 f"{self.status}")
 
 
+def held_target(target: ContactTarget, frame_placement: pin.SE3) -> ContactTarget:
+    """``target`` held where a stance before put its frame (``frame_placement``, world): a
+    contact on a bar keeps its place along the bar but may still turn about it by up to
+    ``HELD_TURN_RAD`` (a clamp or a sole rocks on a round rung; the cylindrical model with its
+    slide range shut); any other contact is fixed (6 constraints)."""
+    if target.model != "cylindrical":
+        return ContactTarget(target.contact, "fixed", frame_placement)
+    point = frame_placement.act(target.point_in_frame)
+    along = float(target.placement.rotation[:, 0] @ (point - target.placement.translation))
+    reference = frame_placement.rotation @ _normal_to_bar_in_frame(target)
+    return replace(target, slide_range=(along, along), turn_range=(-HELD_TURN_RAD, HELD_TURN_RAD),
+                   turn_reference=reference)
+
+
 class _Context:
     """The models a planning run shares: the rigid robot, the ladder's collision geometry
     with the jaws shut."""
@@ -138,6 +174,7 @@ class _Context:
     def __init__(self, ladder: LadderSpec, jaw_stop_rad: float, settings: PlannerSettings,
                  robot: RobotModel | None) -> None:
         self.ladder, self.jaw_stop_rad, self.settings = ladder, jaw_stop_rad, settings
+        self.strategy = settings.strategies[0]
         self.robot = robot or RobotModel.load()
         self.collision = CollisionGeometry(ladder, self.robot.model)
         self.collision.set_jaw_angles([jaw_stop_rad, jaw_stop_rad])
@@ -148,6 +185,9 @@ class _Context:
             limb: [model.idx_qs[j] for j in range(2, model.njoints)
                    if model.names[j].startswith(prefix)]
             for limb, prefix in LIMB_JOINT_PREFIX.items()}
+        # Each chain's joints, in order: which change sign in the left-right mirror (yaw and
+        # roll axes); legs and arms alike have 6 joints, mirrored the same way.
+        self.mirror_signs = MIRROR_SIGNS
 
     def problem(self, stance: Stance, fixed: dict[str, pin.SE3] | None = None,
                 released: LimbContact | None = None, banded: bool = True) -> PostureProblem:
@@ -157,14 +197,31 @@ class _Context:
         band = self.settings.lateral_band_m if banded else None
         problem = stance_problem(self.robot, self.collision, self.ladder, stance,
                                  self.jaw_stop_rad, self.settings.weights, released=released,
-                                 lateral_band_m=band)
+                                 lateral_band_m=band,
+                                 standing_hand_band=(self.strategy.standing_hand_band
+                                                     if banded else None))
         problem.max_iterations = self.settings.max_iterations
         problem.tolerance = self.settings.tolerance
         for index, (limb, target) in enumerate(zip(stance.contacts, problem.contacts)):
             if fixed and limb.limb in fixed:
-                problem.contacts[index] = ContactTarget(target.contact, "fixed",
-                                                        fixed[limb.limb])
+                problem.contacts[index] = held_target(target, fixed[limb.limb])
         return problem
+
+    def mirror_partner(self, q: np.ndarray, stance: Stance, added: LimbContact
+                       ) -> np.ndarray | None:
+        """``q`` with the added limb's chain the mirror image of its partner's (the other
+        foot or hand), when the partner touches the same surface: a limb joining the other
+        on a rung takes the pose that one found. None otherwise."""
+        partner = PARTNER[added.limb]
+        if stance.surface(partner) != added.surface:
+            return None
+        q = q.copy()
+        signs = self.mirror_signs["RLEG_" if added.is_foot else "RARM_"]
+        for mine, theirs, sign in zip(self.limb_q_indices[added.limb],
+                                      self.limb_q_indices[partner], signs):
+            q[mine] = np.clip(sign * q[theirs], self.robot.model.lowerPositionLimit[mine],
+                              self.robot.model.upperPositionLimit[mine])
+        return q
 
     def reset_limb(self, q: np.ndarray, limb: str) -> np.ndarray:
         """``q`` with ``limb``'s chain at the climbing reference (where it has one)."""
@@ -225,6 +282,9 @@ def _solve_sequential(ctx: _Context, stances: list[Stance], q_start: np.ndarray 
             if periodic is not None:
                 inits.append(periodic)
             if change.kind == "add":
+                mirrored = ctx.mirror_partner(q_previous, stance, change.contact)
+                if mirrored is not None and ctx.strategy.mirror_partner:
+                    inits.append(mirrored)
                 inits.append(ctx.reset_limb(q_previous, change.contact.limb))
             inits.append(q_previous)
         elif q_start is not None:
@@ -240,14 +300,67 @@ def _solve_sequential(ctx: _Context, stances: list[Stance], q_start: np.ndarray 
                 break
             if best is None or _badness(result) < _badness(best):
                 best = result
-        if not best.converged:
+        if best.converged:
+            solved.append((problem, best))
+        elif not _repair(ctx, stances, solved, index, best.q):
             raise PlanInfeasibleError(_report(index, stances, best))
-        solved.append((problem, best))
-        q_previous = best.q
+        q_previous = solved[-1][1].q
     return solved
 
 
+def _window_problems(ctx: _Context, stances: list[Stance],
+                     solved: list[tuple[PostureProblem, PostureResult]], start: int, stop: int,
+                     max_iterations: int) -> list[PostureProblem]:
+    """The problems of stances [start, stop) for a global solve: every contact on its
+    surface's model (linked inside the window by the global generator), but the contacts
+    shared with the solved stances just outside the window, held where those put them."""
+    problems = []
+    for index in range(start, stop):
+        fixed = {}
+        for neighbour in (index - 1, index + 1):
+            if start <= neighbour < stop or not 0 <= neighbour < len(solved):
+                continue  # inside the window (linked), or not solved (free)
+            n_problem, n_result = solved[neighbour]
+            placements = _frame_placements(ctx.robot, n_result.q, n_problem, stances[neighbour])
+            fixed.update({limb: placements[limb] for limb in stances[index].limbs
+                          if stances[neighbour].surface(limb) == stances[index].surface(limb)})
+        problem = ctx.problem(stances[index], fixed, _released(stances, index), banded=False)
+        problem.max_iterations = max_iterations
+        problems.append(problem)
+    return problems
+
+
+def _repair(ctx: _Context, stances: list[Stance],
+            solved: list[tuple[PostureProblem, PostureResult]], index: int,
+            q_failed: np.ndarray) -> bool:
+    """Stance ``index`` has no posture with the contacts where the stances before left them
+    (one-by-one planning is greedy): re-plan it together with the stances before it, the
+    contacts they share free on their surfaces and linked (the global mode, on a window
+    growing back to ``REPAIR_WINDOWS`` stances). Replaces those stances and appends this one
+    in ``solved`` on success."""
+    for window in REPAIR_WINDOWS:
+        start = index - window + 1
+        if start < 0:
+            break
+        problems = _window_problems(ctx, stances, solved, start, index + 1,
+                                    ctx.settings.global_max_iterations)
+        q_inits = [solved[i][1].q for i in range(start, index)] + [q_failed]
+        result = generate_postures(problems, None, q_inits)
+        if result.converged:
+            del solved[start:]
+            solved.extend(zip(problems, result.stances))
+            return True
+    return False
+
+
 PERIOD_SEARCH_STANCES = 16  # how far back a climb's repeating stance is looked for
+REPAIR_WINDOWS = (2, 3, 4)
+PARTNER = {"right_foot": "left_foot", "left_foot": "right_foot", "right_hand": "left_hand",
+           "left_hand": "right_hand"}
+# HRP-2's legs (hip yaw, roll, pitch, knee, ankle pitch, roll) and arms (shoulder pitch, roll,
+# yaw, elbow, wrist yaw, pitch): the yaw and roll joints change sign in the mirror.
+MIRROR_SIGNS = {"RLEG_": (-1, -1, 1, 1, 1, -1), "RARM_": (1, -1, -1, 1, -1, 1)}
+HELD_TURN_RAD = 0.5  # how far a held contact may turn about its bar between two stances  # stances re-planned together when one-by-one planning fails
 
 
 def _rung_offset(a: Stance, b: Stance) -> int | None:
@@ -309,30 +422,16 @@ def _badness(result: PostureResult) -> float:
 def _improve_globally(ctx: _Context, stances: list[Stance],
                       solved: list[tuple[PostureProblem, PostureResult]]
                       ) -> list[tuple[PostureProblem, PostureResult]]:
-    """Window by window, the stances solved together with their surfaces' contact models and
-    shared contacts linked; the stances around a window hold the contacts they share with it
-    (fixed). A window's solution is kept only if it converged at a lower total cost."""
+    """Window by window (``global_window`` stances, consecutive windows sharing a stance),
+    the stances solved together (:func:`_window_problems`). A window's solution is kept only
+    if it converged at a lower total cost."""
     settings = ctx.settings
     solved = list(solved)
     window = settings.global_window
     for start in range(0, len(stances) - 1, window - 1):
         stop = min(start + window, len(stances))
-        problems = []
-        for index in range(start, stop):
-            fixed = {}
-            for neighbour in (index - 1, index + 1):
-                if start <= neighbour < stop or not 0 <= neighbour < len(stances):
-                    continue  # inside the window: linked; or no such stance
-                n_problem, n_result = solved[neighbour]
-                placements = _frame_placements(ctx.robot, n_result.q, n_problem,
-                                               stances[neighbour])
-                fixed.update({limb: placements[limb] for limb in stances[index].limbs
-                              if stances[neighbour].surface(limb)
-                              == stances[index].surface(limb)})
-            problem = ctx.problem(stances[index], fixed, _released(stances, index),
-                                  banded=False)
-            problem.max_iterations = settings.global_max_iterations
-            problems.append(problem)
+        problems = _window_problems(ctx, stances, solved, start, stop,
+                                    settings.global_max_iterations)
         result = generate_postures(problems, None, [solved[i][1].q for i in range(start, stop)])
         if not result.converged:
             continue
@@ -340,8 +439,7 @@ def _improve_globally(ctx: _Context, stances: list[Stance],
                   for i in range(start, stop))
         new = sum(posture_cost(p, r.q, r.lambdas) for p, r in zip(problems, result.stances))
         if new < old:
-            for offset, (problem, stance_result) in enumerate(zip(problems, result.stances)):
-                solved[start + offset] = (problem, stance_result)
+            solved[start:stop] = list(zip(problems, result.stances))
     return solved
 
 
@@ -380,7 +478,17 @@ def plan_stances(ladder: LadderSpec, stances: list[Stance], *, jaw_stop_rad: flo
     settings = settings or PlannerSettings()
     started = time.perf_counter()
     ctx = _Context(ladder, jaw_stop_rad, settings, robot)
-    solved = _solve_sequential(ctx, stances, q_start)
+    solved = None
+    reports = []
+    for strategy in settings.strategies:
+        ctx.strategy = strategy
+        try:
+            solved = _solve_sequential(ctx, stances, q_start)
+            break
+        except PlanInfeasibleError as error:
+            reports.append(error.report)
+    if solved is None:  # report the attempt that got farthest
+        raise PlanInfeasibleError(max(reports, key=lambda r: r.stance_index))
     if mode == "global" and len(stances) > 1:
         solved = _improve_globally(ctx, stances, solved)
     planned = [_planned_stance(ctx, stance, problem, result)

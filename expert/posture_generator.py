@@ -68,6 +68,7 @@ __all__ = [
     "jaw_motor_torque",
     "posture_cost",
     "static_torque",
+    "turn_about_bar",
 ]
 
 CONTACT_MODELS = ("fixed", "planar", "cylindrical")
@@ -100,6 +101,10 @@ class ContactTarget:
         slide_range: cylindrical only: (w_min, w_max) [m] of the frame point along T.
         point_in_frame: cylindrical only: (3,) the frame's point [m] held on the bar's axis.
         bar_axis_in_frame: cylindrical only: (3,) the frame's axis held along the bar's.
+        turn_range: cylindrical only: (min, max) [rad] of the frame's turn about the bar from
+            ``turn_reference``, or None (free to turn).
+        turn_reference: cylindrical only: (3,) world direction, normal to the bar, that the
+            frame's first axis normal to ``bar_axis_in_frame`` points along at turn 0.
     """
 
     contact: Contact
@@ -109,6 +114,8 @@ class ContactTarget:
     slide_range: tuple[float, float] = (0.0, 0.0)
     point_in_frame: np.ndarray = field(default_factory=lambda: np.zeros(3))
     bar_axis_in_frame: np.ndarray = field(default_factory=lambda: np.array([0.0, 1.0, 0.0]))
+    turn_range: tuple[float, float] | None = None
+    turn_reference: np.ndarray = field(default_factory=lambda: np.array([1.0, 0.0, 0.0]))
 
     def __post_init__(self) -> None:
         if self.model not in CONTACT_MODELS:
@@ -269,8 +276,32 @@ def _contact_rows(robot: RobotModel, target: ContactTarget) -> _Rows:
         rows.append(direction @ point_jacobian)
         values.append(direction @ offset)
     w_min, w_max = target.slide_range
-    return _Rows(np.array(rows), np.array(values), np.array([0, 0, 0, 0, w_min]),
-                 np.array([0, 0, 0, 0, w_max]))
+    lower, upper = [0, 0, 0, 0, w_min], [0, 0, 0, 0, w_max]
+    if target.turn_range is not None:
+        rows.append(T @ jacobian[3:])  # d(turn)/dt = omega . T
+        values.append(turn_about_bar(target, placement.rotation))
+        lower.append(target.turn_range[0])
+        upper.append(target.turn_range[1])
+    return _Rows(np.array(rows), np.array(values), np.array(lower, dtype=float),
+                 np.array(upper, dtype=float))
+
+
+def _normal_to_bar_in_frame(target: ContactTarget) -> np.ndarray:
+    """The frame's first unit axis (x, else z) normal to ``bar_axis_in_frame``."""
+    for axis in (np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, 1.0])):
+        normal = axis - (axis @ target.bar_axis_in_frame) * target.bar_axis_in_frame
+        if np.linalg.norm(normal) > 0.5:
+            return normal / np.linalg.norm(normal)
+    raise ControllerError(f"contact {target.contact.name}: no frame axis normal to the bar")
+
+
+def turn_about_bar(target: ContactTarget, rotation: np.ndarray) -> float:
+    """The frame's turn [rad] about the bar's axis T from ``target.turn_reference``, in
+    (-pi, pi], positive about T."""
+    axis_t = target.placement.rotation[:, 0]
+    direction = rotation @ _normal_to_bar_in_frame(target)
+    reference = target.turn_reference
+    return float(np.arctan2(np.cross(reference, direction) @ axis_t, reference @ direction))
 
 
 # -- equilibrium ---------------------------------------------------------------------------------
@@ -484,12 +515,15 @@ class _Block:
 
 
 def _stance_block(problem: PostureProblem, q: np.ndarray, lam: np.ndarray,
-                  penalty_only: bool, step_limit: float | None = None) -> _Block:
+                  penalty_only: bool, step_limit: float | None = None,
+                  soft_clearances: bool = False) -> _Block:
     """One stance's linearized QP at (q, lambda): cost, contact rows (hard when the step
     limit can reach them, else penalties; all penalties with ``penalty_only``), static
     equilibrium with torque bounds, clearances and bounds (step, joint limits, lambda >= 0).
     :func:`_qp_step` solves it alone; the global mode stacks several. ``step_limit`` is the
-    trust region's radius (default ``problem.max_step``)."""
+    trust region's radius (default ``problem.max_step``); ``soft_clearances`` puts the rows of
+    the clearances already inside their margins in the cost (the rows of several such pairs,
+    a shin straddling a rung, can conflict)."""
     robot, targets, w = problem.robot, problem.contacts, problem.weights
     step_limit = problem.max_step if step_limit is None else step_limit
     model, nv = robot.model, robot.nv
@@ -550,8 +584,13 @@ def _stance_block(problem: PostureProblem, q: np.ndarray, lam: np.ndarray,
     if problem.clearance_pairs:
         rows, _ = _clearance_rows(problem, problem.clearance_activation_m)
         for row, value, margin in zip(rows.jacobian, rows.value, rows.lower):
+            wanted = min(margin - value, reach)
+            if soft_clearances and value < margin:
+                H[:nv, :nv] += w.contact_penalty * np.outer(row, row)
+                g[:nv] -= w.contact_penalty * wanted * row
+                continue
             in_rows.append(np.concatenate([row, np.zeros(n_lambda)]))
-            in_lower.append(min(margin - value, reach))
+            in_lower.append(wanted)
             in_upper.append(QP_INFINITY)
 
     lower = np.concatenate([np.full(nv, -step_limit), np.zeros(n_lambda)])
@@ -566,11 +605,12 @@ def _stance_block(problem: PostureProblem, q: np.ndarray, lam: np.ndarray,
 
 
 def _qp_step(problem: PostureProblem, q: np.ndarray, lam: np.ndarray, penalty_only: bool = False,
-             step_limit: float | None = None) -> tuple[np.ndarray, np.ndarray] | None:
+             step_limit: float | None = None, soft_clearances: bool = False
+             ) -> tuple[np.ndarray, np.ndarray] | None:
     """One linearized QP at (q, lambda): returns (dq, new lambda), or None if it failed.
-    ``penalty_only`` puts every contact's rows in the cost (a QP that is always feasible but
-    for the equilibrium and clearance rows)."""
-    block = _stance_block(problem, q, lam, penalty_only, step_limit)
+    ``penalty_only`` puts every contact's rows in the cost; ``soft_clearances`` also the rows
+    of the clearances inside their margins (a QP then feasible but for the equilibrium)."""
+    block = _stance_block(problem, q, lam, penalty_only, step_limit, soft_clearances)
     n = block.H.shape[0]
     qp = proxsuite.proxqp.dense.QP(n, block.A.shape[0], block.C.shape[0], True)
     qp.settings.eps_abs = QP_EPS_ABS
@@ -675,6 +715,9 @@ def generate_posture(problem: PostureProblem, q_init: np.ndarray,
         solution = _qp_step(problem, q, lam, step_limit=trust.radius)
         if solution is None:  # the linearized contacts conflict with the bounds: relax them
             solution = _qp_step(problem, q, lam, penalty_only=True, step_limit=trust.radius)
+        if solution is None:  # and the clearances, between themselves
+            solution = _qp_step(problem, q, lam, penalty_only=True, step_limit=trust.radius,
+                                soft_clearances=True)
         if solution is None:
             failure = "qp_failed"
             break

@@ -96,11 +96,13 @@ def nominal_lateral_position(ladder: LadderSpec, limb: LimbContact) -> float:
 
 
 def contact_target(ladder: LadderSpec, limb: LimbContact, jaw_stop_rad: float,
-                   lateral_band_m: float | None = None) -> ContactTarget:
+                   lateral_band_m: float | None = None,
+                   hand_band: tuple[float, float] | None = None) -> ContactTarget:
     """The contact target of ``limb`` on ``ladder`` (see the module's docstring). With
     ``lateral_band_m``, a sole on a rung may slide only that far [m] either side of its
     :func:`nominal_lateral_position` (the planner's one-by-one mode: a contact placed at the
-    side of its range would leave the next stances no room).
+    side of its range would leave the next stances no room). With ``hand_band`` (|y|, band)
+    [m], a clamp on a rung stays within band of |y| from the ladder's centre line.
 
     Raises:
         PlanningError: for a surface the ladder lacks, or a contact the robot cannot make
@@ -161,6 +163,9 @@ def contact_target(ladder: LadderSpec, limb: LimbContact, jaw_stop_rad: float,
     rest = max(lip_gap - ladder.rung_vertical_size / 2, 0.0)  # the bar against the shut lip
     reach = half_width - CLAMP_CLEARANCE_TO_STRINGER_M
     low, high = (-reach, -HAND_MIN_Y_M) if side == "r" else (HAND_MIN_Y_M, reach)
+    if hand_band is not None:
+        sign = -1.0 if side == "r" else 1.0
+        low, high = _band(low, high, sign * min(hand_band[0], reach), hand_band[1])
     return ContactTarget(clamp_on_bar(name, side, friction), "cylindrical",
                          pin.SE3(BAR_ROTATION, ladder.rung_center(rung)),
                          slide_range=(low, high), point_in_frame=[0.0, 0.0, -rest])
@@ -182,10 +187,14 @@ def clearance_pairs(collision: CollisionGeometry, stance: Stance,
             if robot_geom not in own.get(ladder_geom, ())]
 
 
+LIMB_JOINT_PREFIX = {"right_foot": "RLEG_", "left_foot": "LLEG_", "right_hand": "RARM_",
+                     "left_hand": "LARM_"}
+
+
 def reference_posture(robot: RobotModel, ladder: LadderSpec, stance: Stance) -> np.ndarray:
-    """(nq,) the posture the generator stays close to: half-sitting behind the ladder when both
-    feet are on the floor, else crouched (``CLIMBING_REFERENCE``) with the waist 0.45 m behind
-    and 0.65 m above the lower foot's surface."""
+    """(nq,) the posture the generator stays close to: half-sitting behind the ladder while
+    both feet are on the floor, else crouched (``CLIMBING_REFERENCE``: arms forward, legs
+    folded) with the waist 0.45 m behind and 0.65 m above the lower foot's rung."""
     q = robot.half_sitting()
     feet = [s for s in (stance.surface("right_foot"), stance.surface("left_foot")) if s]
     rungs = [rung_index(s) for s in feet if rung_index(s) is not None]
@@ -198,22 +207,27 @@ def reference_posture(robot: RobotModel, ladder: LadderSpec, stance: Stance) -> 
     else:
         lower = np.array([ladder.landing_front_x + 0.2, 0.0, ladder.landing_height])
     q[0:3] = [lower[0] - 0.45, 0.0, lower[2] + 0.65]
+    model = robot.model
     for name, value in CLIMBING_REFERENCE.items():
-        q[robot.model.idx_qs[robot.model.getJointId(name)]] = value
+        q[model.idx_qs[model.getJointId(name)]] = value
     return q
 
 
 def stance_problem(robot: RobotModel, collision: CollisionGeometry, ladder: LadderSpec,
                    stance: Stance, jaw_stop_rad: float, weights: PostureWeights | None = None,
                    q_ref: np.ndarray | None = None, released: LimbContact | None = None,
-                   lateral_band_m: float | None = None) -> PostureProblem:
+                   lateral_band_m: float | None = None,
+                   standing_hand_band: tuple[float, float] | None = None) -> PostureProblem:
     """The posture problem of ``stance`` on ``ladder``: its contact targets, clearances against
     ``collision`` (made for ``ladder``, jaws at ``jaw_stop_rad``; none for the contact just
     ``released`` against its surface) and the reference posture; ``lateral_band_m`` as in
-    :func:`contact_target`."""
+    :func:`contact_target`; ``standing_hand_band`` is its ``hand_band`` while no foot is on a
+    rung (the mount)."""
     if not stance.contacts:
         raise PlanningError("a stance needs at least one contact")
-    targets = [contact_target(ladder, limb, jaw_stop_rad, lateral_band_m)
+    standing = not any(rung_index(c.surface) is not None for c in stance.contacts if c.is_foot)
+    hand_band = standing_hand_band if standing else None
+    targets = [contact_target(ladder, limb, jaw_stop_rad, lateral_band_m, hand_band)
                for limb in stance.contacts]
     reference = reference_posture(robot, ladder, stance) if q_ref is None else q_ref
     return PostureProblem(robot, targets, reference, weights=weights or PostureWeights(),
