@@ -14,7 +14,8 @@ A sequence is a list of stances, each differing from the next by one contact add
 
 Rules the automatic sequence keeps (a move that would break one is skipped): no two feet on one
 rung of a ladder too narrow for two soles side by side (the seed paper's Fig. 1); hands at most on
-the top rung; every hand between ``hand_above_foot_m`` above every foot.
+the top rung; a hand moves up only as far as the most of ``hand_above_foot_m`` above every foot,
+a foot only as far as the least of it below every hand.
 """
 
 from __future__ import annotations
@@ -49,7 +50,9 @@ class ClimbingPattern:
     Attributes:
         moves: the cycle of (limb, rungs advanced) repeated up the ladder; over one cycle every
             limb must advance by the same number of rungs, or the body would stretch.
-        hand_above_foot_m: (least, most) height [m] of every hand's rung above every foot's.
+        hand_above_foot_m: (least, most) height [m] of a hand's rung above a foot's: a hand
+            moves up to at most the most above the feet, a foot to at least the least below
+            the hands.
         name: for the plan's record.
     """
 
@@ -91,7 +94,7 @@ CLIMBING_PATTERNS: dict[str, ClimbingPattern] = {
     # Each limb in turn, one rung at a time, the feet side by side on one rung every other
     # step: short reaches, the body upright (for ladders wide enough for two soles).
     "one_rung": ClimbingPattern((("right_hand", 1), ("left_hand", 1), ("right_foot", 1),
-                                 ("left_foot", 1)), hand_above_foot_m=(1.0, 1.35),
+                                 ("left_foot", 1)), hand_above_foot_m=(0.85, 1.35),
                                 name="one_rung"),
     # The hands one rung at a time, both before each foot; the feet staggered on two rungs,
     # stepping two at a time (for ladders too narrow for two soles on a rung).
@@ -140,14 +143,16 @@ def _height(ladder: LadderSpec, surface: str | None) -> float:
 
 
 def _reaches(ladder: LadderSpec, pattern: ClimbingPattern, stance: Stance, limb: str) -> bool:
-    """``limb`` within ``pattern.hand_above_foot_m`` of the limbs of the other kind: a hand's
-    rung that high above every foot, or a foot that low below every hand."""
+    """Whether ``limb``, just moved up, keeps to ``pattern.hand_above_foot_m``: a hand at most
+    the most above every foot, a foot at least the least below every hand (the hands lead,
+    the feet follow: a move that closes on the window from outside is fine)."""
     low, high = pattern.hand_above_foot_m
     others = FEET if limb in HANDS else HANDS
     mine = _height(ladder, stance.surface(limb))
     heights = [_height(ladder, stance.surface(o)) for o in others if stance.surface(o)]
-    gaps = [mine - h for h in heights] if limb in HANDS else [h - mine for h in heights]
-    return all(low <= gap <= high for gap in gaps)
+    if limb in HANDS:
+        return all(mine - h <= high for h in heights)
+    return all(h - mine >= low for h in heights)
 
 
 def climbing_sequence(ladder: LadderSpec, pattern: ClimbingPattern | str | None = None,

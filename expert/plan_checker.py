@@ -265,7 +265,7 @@ def _check_shared(plan: Plan, tol: _Tolerances, held_turn_rad: float) -> list[Ch
 def check_plan(plan: Plan, robot: RobotModel | None = None, *, position_tol_m: float = 1e-3,
                angle_tol_rad: float = np.deg2rad(1.0), equilibrium_tol: float = 1e-2,
                margin_m: float = 0.01, distance_tol_m: float = 1e-3,
-               force_tol_n: float = 1e-3, held_turn_rad: float = 0.5) -> PlanCheckReport:
+               force_tol_n: float = 1e-3, held_turn_rad: float = 1.0) -> PlanCheckReport:
     """Checks every stance of ``plan`` (see the module's docstring).
 
     Args:

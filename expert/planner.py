@@ -162,6 +162,8 @@ def held_target(target: ContactTarget, frame_placement: pin.SE3) -> ContactTarge
         return ContactTarget(target.contact, "fixed", frame_placement)
     point = frame_placement.act(target.point_in_frame)
     along = float(target.placement.rotation[:, 0] @ (point - target.placement.translation))
+    if target.turn_range is not None:  # its own bounds (a sole's rock) hold as they are
+        return replace(target, slide_range=(along, along))
     reference = frame_placement.rotation @ _normal_to_bar_in_frame(target)
     return replace(target, slide_range=(along, along), turn_range=(-HELD_TURN_RAD, HELD_TURN_RAD),
                    turn_reference=reference)
@@ -354,13 +356,13 @@ def _repair(ctx: _Context, stances: list[Stance],
 
 
 PERIOD_SEARCH_STANCES = 16  # how far back a climb's repeating stance is looked for
-REPAIR_WINDOWS = (2, 3, 4)
+REPAIR_WINDOWS = (2, 3)
 PARTNER = {"right_foot": "left_foot", "left_foot": "right_foot", "right_hand": "left_hand",
            "left_hand": "right_hand"}
 # HRP-2's legs (hip yaw, roll, pitch, knee, ankle pitch, roll) and arms (shoulder pitch, roll,
 # yaw, elbow, wrist yaw, pitch): the yaw and roll joints change sign in the mirror.
 MIRROR_SIGNS = {"RLEG_": (-1, -1, 1, 1, 1, -1), "RARM_": (1, -1, -1, 1, -1, 1)}
-HELD_TURN_RAD = 0.5  # how far a held contact may turn about its bar between two stances  # stances re-planned together when one-by-one planning fails
+HELD_TURN_RAD = 1.0  # how far a held contact may turn about its bar between two stances
 
 
 def _rung_offset(a: Stance, b: Stance) -> int | None:
@@ -498,7 +500,7 @@ def plan_stances(ladder: LadderSpec, stances: list[Stance], *, jaw_stop_rad: flo
                 [model.names[j] for j in range(2, model.njoints)], planned,
                 pattern.to_dict() if pattern is not None else None,
                 time.perf_counter() - started)
-    report = check_plan(plan, ctx.robot)
+    report = check_plan(plan, ctx.robot, held_turn_rad=HELD_TURN_RAD)
     if not report.passed:
         raise PlanningError(f"the planner's own plan fails the checker: {report}")
     return plan

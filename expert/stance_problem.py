@@ -6,7 +6,7 @@ contact models, from the ladder model only:
 * a sole on the floor or the landing: planar, its site inside the standable rectangle;
 * a sole on a round rung: cylindrical, the contact line ``RUNG_AHEAD_OF_ANKLE_M`` ahead of the
   ankle on the rung's top line, free to slide along the rung within the sole's side of the
-  ladder (the bush lets the foot turn about the rung);
+  ladder and to rock on it by up to ``SOLE_ROCK_RAD`` from level;
 * a sole on a square or flat rung: planar on the rung's top face, the contact patch within the
   step's depth;
 * a clamp on a round or square rung: cylindrical, the bar against the shut lip, free to turn
@@ -57,6 +57,7 @@ CLEARANCE_MARGIN_M = 0.01  # robot-ladder clearance of every non-contact pair
 CLAMP_CLEARANCE_TO_STRINGER_M = 0.06  # clamp centre to stringer: the clamp is 0.06 m long
 HAND_MIN_Y_M = 0.05  # a clamp stays on its own side of the ladder's centre line
 SOLE_MIN_Y_M = 0.03
+SOLE_ROCK_RAD = 0.35  # a sole on a round rung stays within this of level (toes up or down)
 SOLE_EDGE_MARGIN_M = 0.01  # a sole's contact points stay this far inside the surface's edges
 FLOOR_TOE_CLEARANCE_M = 0.03  # toes behind the ladder's front on the floor
 FLOOR_STAND_DEPTH_M = 0.30  # how far back from the ladder a sole may stand on the floor
@@ -144,7 +145,9 @@ def contact_target(ladder: LadderSpec, limb: LimbContact, jaw_stop_rad: float,
             return ContactTarget(contact, "cylindrical", pin.SE3(BAR_ROTATION, centre),
                                  slide_range=(low, high),
                                  point_in_frame=[RUNG_AHEAD_OF_ANKLE_M, 0.0,
-                                                 -ladder.rung_diameter / 2])
+                                                 -ladder.rung_diameter / 2],
+                                 turn_range=(-SOLE_ROCK_RAD, SOLE_ROCK_RAD),
+                                 turn_reference=np.array([1.0, 0.0, 0.0]))
         # Square or flat: the sole level on the top face, its patch within the step's depth.
         half_depth = max(ladder.rung_step_depth / 2 - SOLE_EDGE_MARGIN_M, 0.0)
         contact = sole_on_rung(name, side, friction, RUNG_AHEAD_OF_ANKLE_M, half_width,
