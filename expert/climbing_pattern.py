@@ -100,7 +100,7 @@ CLIMBING_PATTERNS: dict[str, ClimbingPattern] = {
     # stepping two at a time (for ladders too narrow for two soles on a rung).
     "hands_first": ClimbingPattern((("right_hand", 1), ("left_hand", 1), ("right_foot", 2),
                                     ("right_hand", 1), ("left_hand", 1), ("left_foot", 2)),
-                                   hand_above_foot_m=(0.8, 1.4), name="hands_first"),
+                                   hand_above_foot_m=(0.6, 1.5), name="hands_first"),
 }
 
 

@@ -1,0 +1,126 @@
+"""Contact stances and sequences (expert/stances.py, expert/climbing_pattern.py): automatic
+sequences from climbing patterns, user sequences, the reverse plan, and their rules."""
+
+import pytest
+
+from expert.climbing_pattern import (
+    CLIMBING_PATTERNS,
+    ClimbingPattern,
+    climbing_sequence,
+    default_pattern,
+    reverse_sequence,
+    user_sequence,
+)
+from expert.stances import FEET, HANDS, ContactChange, LimbContact, Stance, rung_index
+from models.errors import PlanningError
+from models.ladder_spec import ladder_preset
+
+LADDERS = {
+    "iso14122": ladder_preset("iso14122"),
+    "iso14122_low": ladder_preset("iso14122").replace(pitch=0.225, first_rung_height=0.225,
+                                                       clear_width=0.40),
+    "iso14122_high": ladder_preset("iso14122").replace(pitch=0.30, first_rung_height=0.30,
+                                                        clear_width=0.60),
+    "hrp2_2014": ladder_preset("hrp2_2014"),
+    "scaffold": ladder_preset("scaffold"),
+    "narrow": ladder_preset("iso14122").replace(clear_width=0.30),
+}
+
+
+def level(stance, limb):
+    surface = stance.surface(limb)
+    return 0 if surface in (None, "floor") else rung_index(surface) or 100
+
+
+@pytest.mark.parametrize("name", sorted(LADDERS))
+def test_automatic_sequence_climbs_one_change_at_a_time(name):
+    ladder = LADDERS[name]
+    pattern = default_pattern(ladder)
+    stances = climbing_sequence(ladder, target_rung=4)
+    assert stances[0] == Stance.of(right_foot="floor", left_foot="floor")
+    for before, after in zip(stances, stances[1:]):
+        before.change_to(after)  # raises unless exactly one contact differs
+        assert len(after.contacts) >= 3 or len(before.contacts) == 2 or after is stances[1]
+    final = stances[-1]
+    assert min(level(final, f) for f in FEET) >= 4
+    low, high = pattern.hand_above_foot_m
+    for stance in stances[6:]:
+        assert max(level(stance, h) for h in HANDS if stance.surface(h)) <= ladder.n_rungs
+        if ladder.clear_width < 0.32:  # two soles do not fit on one rung
+            feet = [stance.surface(f) for f in FEET if stance.surface(f)]
+            assert len(set(feet)) == len(feet), stance
+    # Once on the ladder, no hand is more than the pattern's reach above a foot.
+    for stance in stances:
+        if any(stance.surface(f) in (None, "floor") for f in FEET):
+            continue
+        for hand in HANDS:
+            if stance.surface(hand) is None:
+                continue
+            for foot in FEET:
+                gap = (ladder.rung_center(level(stance, hand))[2]
+                       - ladder.rung_center(level(stance, foot))[2])
+                assert gap <= high + 1e-9, (stance, gap)
+    print(f"{name}: pattern {pattern.name}, {len(stances)} stances to rung 4")
+
+
+def test_narrow_ladder_gets_staggered_feet():
+    assert default_pattern(LADDERS["narrow"]).name == "hands_first"
+    assert default_pattern(LADDERS["iso14122"]).name == "one_rung"
+
+
+def test_to_landing_ends_on_the_landing():
+    stances = climbing_sequence(LADDERS["scaffold"], to_landing=True)
+    assert stances[-1].surface("right_foot") == "landing"
+    assert stances[-1].surface("left_foot") == "landing"
+    with pytest.raises(PlanningError, match="no landing"):
+        climbing_sequence(LADDERS["iso14122"], to_landing=True)
+
+
+def test_reverse_sequence_descends():
+    stances = climbing_sequence(LADDERS["iso14122"], target_rung=3)
+    down = reverse_sequence(stances)
+    assert down[0] == stances[-1] and down[-1] == stances[0]
+    for before, after in zip(down, down[1:]):
+        before.change_to(after)
+
+
+def test_user_sequence_and_its_errors():
+    start = Stance.of(right_foot="floor", left_foot="floor")
+    changes = [("add", "right_hand", "rung_4"), ("add", "left_hand", "rung_4"),
+               ("remove", "right_foot", "floor"), ("add", "right_foot", "rung_1")]
+    stances = user_sequence(start, changes, LADDERS["iso14122"])
+    assert len(stances) == 5
+    assert stances[-1].surface("right_foot") == "rung_1"
+    with pytest.raises(PlanningError, match="contact change 1"):
+        user_sequence(start, [("add", "right_hand", "rung_4"), ("add", "right_hand", "rung_5")])
+    with pytest.raises(PlanningError, match="contact change 0"):
+        user_sequence(start, [("remove", "right_hand", "rung_4")])
+    with pytest.raises(PlanningError, match="rungs 1..10"):
+        user_sequence(start, [("add", "right_hand", "rung_12")], LADDERS["iso14122"])
+    with pytest.raises(PlanningError, match="leaves no contact"):
+        user_sequence(Stance.of(right_foot="floor"), [("remove", "right_foot", "floor")])
+
+
+def test_bad_input_names_the_value():
+    with pytest.raises(PlanningError, match="unknown limb 'tail'"):
+        LimbContact("tail", "rung_1")
+    with pytest.raises(PlanningError, match="cannot touch 'landing'"):
+        LimbContact("right_hand", "landing")
+    with pytest.raises(PlanningError, match="one contact per limb"):
+        Stance((LimbContact("right_foot", "floor"), LimbContact("right_foot", "rung_1")))
+    with pytest.raises(PlanningError, match="rise as much"):
+        ClimbingPattern((("right_hand", 1), ("left_hand", 2), ("right_foot", 1),
+                         ("left_foot", 1)))
+    with pytest.raises(PlanningError, match="unknown climbing pattern 'zigzag'"):
+        climbing_sequence(LADDERS["iso14122"], "zigzag")
+    with pytest.raises(PlanningError, match="target rung 12"):
+        climbing_sequence(LADDERS["iso14122"], target_rung=12)
+    with pytest.raises(PlanningError, match="differ by"):
+        Stance.of(right_foot="floor").change_to(Stance.of(left_foot="floor"))
+    assert str(ContactChange("add", LimbContact("left_hand", "rung_5"))) == \
+        "add left_hand on rung_5"
+
+
+def test_patterns_serialize():
+    for pattern in CLIMBING_PATTERNS.values():
+        assert ClimbingPattern.from_dict(pattern.to_dict()) == pattern

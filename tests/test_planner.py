@@ -1,0 +1,145 @@
+"""The multi-contact planner (expert/planner.py): plans of statically stable postures, each
+passing the independent checker (expert/plan_checker.py), saved to and loaded from JSON, the
+reverse plan, the global mode against the one-by-one mode, and infeasibility reports."""
+
+import copy
+
+import numpy as np
+import pytest
+
+from expert.climbing_pattern import climbing_sequence, user_sequence
+from expert.plan import Plan
+from expert.plan_checker import check_plan
+from expert.planner import PlannerSettings, Strategy, plan_climb, plan_stances
+from expert.robot_model import RobotModel
+from expert.stances import Stance
+from models.errors import InvalidLadderSpecError, PlanInfeasibleError, PlanningError
+from models.hrp2 import GRIPPER_PRESETS
+from models.ladder_spec import ladder_preset
+
+JAW_STOP = GRIPPER_PRESETS["firm"].jaw_stop_rad
+ISO = ladder_preset("iso14122")
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return RobotModel.load()
+
+
+@pytest.fixture(scope="module")
+def mount_plan(robot):
+    """The first stances of the climb: standing, both hands on rung 4, the right foot on
+    rung 1."""
+    stances = climbing_sequence(ISO, target_rung=4)[:6]
+    return plan_stances(ISO, stances, jaw_stop_rad=JAW_STOP, robot=robot)
+
+
+@pytest.fixture(scope="module")
+def climb_plan(robot):
+    return plan_climb(ISO, jaw_stop_rad=JAW_STOP, target_rung=4, robot=robot)
+
+
+def test_climb_passes_the_checker(robot, climb_plan):
+    plan = climb_plan
+    report = check_plan(plan, robot)
+    assert report.passed, str(report)
+    assert plan.direction == "up" and plan.mode == "sequential"
+    assert plan.stances[0].stance == Stance.of(right_foot="floor", left_foot="floor")
+    final = plan.stances[-1].stance
+    assert final.surface("right_foot") == "rung_4" and final.surface("left_foot") == "rung_4"
+    assert len(plan.changes()) == len(plan) - 1
+    worst = {key: max(w.get(key, 0.0) for w in report.worst) for key in report.worst[0]}
+    # Measured outcomes of every posture: placement within 1 mm, equilibrium, torques.
+    assert worst["contact_position_m"] < 1e-3
+    assert worst["equilibrium_force_n"] < 1e-2
+    assert worst["torque_over_limit_nm"] <= 1e-6
+    print(f"iso14122 climb to rung 4: {len(plan)} stances in {plan.planning_time_s:.1f} s; "
+          f"worst contact error {worst['contact_position_m'] * 1e3:.3f} mm, "
+          f"{np.rad2deg(worst['contact_angle_rad']):.3f} deg; equilibrium "
+          f"{worst['equilibrium_force_n']:.2e} N, {worst['equilibrium_moment_nm']:.2e} N m")
+
+
+def test_descent_is_the_reverse_plan(robot, climb_plan):
+    down = climb_plan.reversed()
+    assert down.direction == "down"
+    assert down.stances[0].stance == climb_plan.stances[-1].stance
+    assert down.stances[-1].stance.surface("right_foot") == "floor"
+    assert check_plan(down, robot).passed
+    for before, after in zip(down.stances, down.stances[1:]):
+        before.stance.change_to(after.stance)
+
+
+def test_plan_json_round_trip(tmp_path, mount_plan):
+    path = mount_plan.save(tmp_path / "plans" / "mount.json")
+    loaded = Plan.load(path)
+    assert loaded.ladder == mount_plan.ladder
+    assert [s.stance for s in loaded.stances] == [s.stance for s in mount_plan.stances]
+    for a, b in zip(loaded.stances, mount_plan.stances):
+        np.testing.assert_array_equal(a.q, b.q)
+        for ca, cb in zip(a.contacts, b.contacts):
+            np.testing.assert_array_equal(ca.forces_world, cb.forces_world)
+            np.testing.assert_array_equal(ca.placement_world, cb.placement_world)
+    assert not list(tmp_path.glob("plans/.*tmp"))  # no temporary file left behind
+    bad = mount_plan.to_dict()
+    bad["format_version"] = 99
+    with pytest.raises(PlanningError, match="format version 99"):
+        Plan.from_dict(bad)
+    (tmp_path / "broken.json").write_text("{not json")
+    with pytest.raises(PlanningError, match="not JSON"):
+        Plan.load(tmp_path / "broken.json")
+
+
+def test_checker_catches_what_is_wrong(robot, mount_plan):
+    assert check_plan(mount_plan, robot).passed
+
+    def failing(plan):
+        return {f.check for f in check_plan(plan, robot).failures}
+
+    moved = copy.deepcopy(mount_plan)
+    moved.stances[3].q[2] += 0.005  # the whole robot 5 mm above its contacts
+    assert {"contact_position_m", "stored_placement_m"} <= failing(moved)
+    weak = copy.deepcopy(mount_plan)
+    for contact in weak.stances[2].contacts:
+        contact.forces_world *= 0.9  # 10 % short of the weight
+    assert "equilibrium_force_n" in failing(weak)
+    sliding = copy.deepcopy(mount_plan)
+    sliding.stances[1].contacts[0].forces_world[:, 0] += 500.0  # far outside the cone
+    assert "cone_excess_n" in failing(sliding)
+    limits = copy.deepcopy(mount_plan)
+    limits.stances[0].q[7 + 3] = 3.0  # a knee past its limit
+    assert "joint_limit_rad" in failing(limits)
+
+
+def test_global_mode_costs_no_more(robot, mount_plan):
+    stances = [s.stance for s in mount_plan.stances]
+    global_plan = plan_stances(ISO, stances, jaw_stop_rad=JAW_STOP, mode="global", robot=robot)
+    assert check_plan(global_plan, robot).passed
+    assert global_plan.total_cost <= mount_plan.total_cost + 1e-9
+    print(f"mount, {len(stances)} stances: one-by-one cost {mount_plan.total_cost:.4f} in "
+          f"{mount_plan.planning_time_s:.1f} s, global {global_plan.total_cost:.4f} in "
+          f"{global_plan.planning_time_s:.1f} s")
+
+
+def test_unreachable_rung_is_reported(robot):
+    start = Stance.of(right_foot="floor", left_foot="floor")
+    stances = user_sequence(start, [("add", "right_hand", "rung_9")], ISO)
+    settings = PlannerSettings(max_iterations=40, strategies=(Strategy(None, False),))
+    with pytest.raises(PlanInfeasibleError) as caught:
+        plan_stances(ISO, stances, jaw_stop_rad=JAW_STOP, settings=settings, robot=robot)
+    report = caught.value.report
+    assert report.stance_index == 1
+    assert report.constraint == "contact:right_hand"
+    assert report.value > 0.1  # rung 9 is 2.4 m up: the hand stays far short of it
+    assert "stance 1" in str(caught.value) and "add right_hand on rung_9" in str(caught.value)
+
+
+def test_impossible_ladders_and_bad_input_are_refused():
+    with pytest.raises(InvalidLadderSpecError, match="pitch"):
+        ISO.replace(pitch=0.6)
+    with pytest.raises(PlanningError, match="does not fit the clamp"):
+        plan_climb(ladder_preset("drc_2013"), jaw_stop_rad=JAW_STOP)
+    with pytest.raises(PlanningError, match="planning mode 'fast'"):
+        plan_stances(ISO, [Stance.of(right_foot="floor")], jaw_stop_rad=JAW_STOP, mode="fast")
+    with pytest.raises(PlanningError, match="differ by"):
+        plan_stances(ISO, [Stance.of(right_foot="floor"), Stance.of(left_foot="floor")],
+                     jaw_stop_rad=JAW_STOP)
