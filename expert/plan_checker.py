@@ -28,7 +28,7 @@ import numpy as np
 import pinocchio as pin
 
 from expert.collision_geometry import CollisionGeometry
-from expert.plan import Plan, PlannedContact, PlannedStance
+from expert.plan import Plan, PlannedContact
 from expert.robot_model import RobotModel
 from expert.stances import rung_index
 from models.hrp2 import gripper as clamp

@@ -7,7 +7,6 @@ fingers pointing at the ladder, the rest as close as possible to a reference cli
 
 from __future__ import annotations
 
-
 import mujoco
 import numpy as np
 import pinocchio as pin
@@ -16,7 +15,7 @@ import proxsuite
 from models.errors import LadderClimbError
 from models.hrp2 import GRIPPER_JOINTS, pinocchio_model
 from models.ladder import LadderSpec
-from models.stance_geometry import (  # noqa: F401  (HAND_ON_RUNG_ROTATION re-exported)
+from models.stance_geometry import (
     CLIMBING_REFERENCE,
     HAND_ON_RUNG_ROTATION,
     LadderStance,
@@ -304,3 +303,14 @@ def on_ladder_qpos(model: mujoco.MjModel, ladder: LadderSpec, stance: LadderStan
     for name in GRIPPER_JOINTS:
         qpos[model.jnt_qposadr[model.joint(name).id]] = jaw_stop_rad
     return qpos
+
+
+def planned_qpos(model: mujoco.MjModel, joint_names: list[str], q: np.ndarray,
+                 jaw_stop_rad: float) -> np.ndarray:
+    """The MuJoCo qpos of a planned posture (``expert.plan.PlannedStance.q``: pinocchio's
+    rigid model, free flyer [x, y, z, qx, qy, qz, qw], then ``joint_names``): the compliance
+    hinges at rest, the jaws shut at ``jaw_stop_rad``."""
+    q = np.asarray(q, dtype=float)
+    values = dict(zip(joint_names, q[7:]))
+    values.update({name: jaw_stop_rad for name in GRIPPER_JOINTS})
+    return mujoco_qpos_from_names(model, values, q[0:3], q[[6, 3, 4, 5]])

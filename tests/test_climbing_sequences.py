@@ -43,7 +43,7 @@ def test_automatic_sequence_climbs_one_change_at_a_time(name):
         assert len(after.contacts) >= 3 or len(before.contacts) == 2 or after is stances[1]
     final = stances[-1]
     assert min(level(final, f) for f in FEET) >= 4
-    low, high = pattern.hand_above_foot_m
+    high = pattern.hand_above_foot_m[1]
     for stance in stances[6:]:
         assert max(level(stance, h) for h in HANDS if stance.surface(h)) <= ladder.n_rungs
         if ladder.clear_width < 0.32:  # two soles do not fit on one rung
