@@ -106,7 +106,7 @@ class PlannerSettings:
 
     weights: PostureWeights = field(default_factory=PostureWeights)
     max_iterations: int = 80
-    tolerance: float = 1e-4
+    tolerance: float = 5e-4
     lateral_band_m: float | None = 0.015
     strategies: tuple[Strategy, ...] = (
         Strategy((0.12, 0.04), False), Strategy(None, False), Strategy((0.12, 0.04), True),
