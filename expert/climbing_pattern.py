@@ -35,6 +35,7 @@ __all__ = [
     "ClimbingPattern",
     "climbing_sequence",
     "default_pattern",
+    "resolve_pattern",
     "reverse_sequence",
     "user_sequence",
 ]
@@ -109,6 +110,20 @@ def default_pattern(ladder: LadderSpec) -> ClimbingPattern:
     return CLIMBING_PATTERNS["one_rung" if _feet_share_rungs(ladder) else "hands_first"]
 
 
+def resolve_pattern(ladder: LadderSpec, pattern: ClimbingPattern | str | None
+                    ) -> ClimbingPattern:
+    """``pattern`` itself, the named one of :data:`CLIMBING_PATTERNS`, or (None) the ladder's
+    :func:`default_pattern`; an unknown name raises :class:`PlanningError` listing them."""
+    if pattern is None:
+        return default_pattern(ladder)
+    if isinstance(pattern, str):
+        if pattern not in CLIMBING_PATTERNS:
+            raise PlanningError(f"unknown climbing pattern {pattern!r}; known: "
+                                f"{sorted(CLIMBING_PATTERNS)}")
+        return CLIMBING_PATTERNS[pattern]
+    return pattern
+
+
 def _feet_share_rungs(ladder: LadderSpec) -> bool:
     """Two soles side by side fit between the stringers, with 2 cm to spare."""
     return ladder.clear_width >= 4 * hrp2_spec.SOLE_HALF_WIDTH_M + 0.04
@@ -173,12 +188,7 @@ def climbing_sequence(ladder: LadderSpec, pattern: ClimbingPattern | str | None 
         PlanningError: an unknown pattern, a target the ladder lacks or the hands cannot hold
             above, no landing, or a pattern that gets no higher.
     """
-    pattern = default_pattern(ladder) if pattern is None else pattern
-    if isinstance(pattern, str):
-        if pattern not in CLIMBING_PATTERNS:
-            raise PlanningError(f"unknown climbing pattern {pattern!r}; known: "
-                                f"{sorted(CLIMBING_PATTERNS)}")
-        pattern = CLIMBING_PATTERNS[pattern]
+    pattern = resolve_pattern(ladder, pattern)
     if to_landing and not ladder.landing:
         raise PlanningError(f"to_landing: ladder {ladder.name!r} has no landing")
     top = float(ladder.rung_center(ladder.n_rungs)[2])

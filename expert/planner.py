@@ -11,9 +11,13 @@ Two modes:
 * ``"sequential"``: stance by stance. A contact a stance shares with the one before stays where
   that stance put it (:func:`held_target`: the limb does not move between the two); a new
   contact gets its surface's model (planar, cylindrical), so the generator picks where on the
-  surface it goes. Each stance starts from the previous posture with the moving limb's joints
-  reset to the climbing reference, then from the previous posture as it is, then from the
-  stance's own reference posture; the first that converges is kept.
+  surface it goes. The guesses a stance starts from, until one converges: the same stance one
+  climbing cycle lower, carried up the ladder (:func:`_periodic_guess`); for a limb added, the
+  mirror image of its partner's pose (a :class:`Strategy` option) and its chain at the climbing
+  reference; the previous posture; the stance's reference posture; the first guess carried to
+  the contacts without clearances. A stance none of them solves is re-planned with the stances
+  before it (:func:`_repair`), and the whole sequence is tried again with the next
+  :class:`Strategy` when that fails too.
 * ``"global"``: the postures of consecutive stances solved as one problem
   (:func:`expert.global_posture_generator.generate_postures`), every contact on its surface's
   model and the contacts that consecutive stances share linked. It starts from the sequential
@@ -34,12 +38,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import pinocchio as pin
 
-from expert.climbing_pattern import (
-    CLIMBING_PATTERNS,
-    ClimbingPattern,
-    climbing_sequence,
-    default_pattern,
-)
+from expert.climbing_pattern import ClimbingPattern, climbing_sequence, resolve_pattern
 from expert.collision_geometry import CollisionGeometry
 from expert.global_posture_generator import generate_postures
 from expert.plan import Plan, PlannedContact, PlannedStance
@@ -54,7 +53,7 @@ from expert.posture_generator import (
     posture_cost,
 )
 from expert.robot_model import RobotModel
-from expert.stance_problem import LIMB_JOINT_PREFIX, contact_target, stance_problem
+from expert.stance_problem import contact_target, stance_problem
 from expert.stances import ContactChange, LimbContact, Stance, rung_index
 from models.errors import PlanInfeasibleError, PlanningError
 from models.ladder_spec import LadderSpec
@@ -69,6 +68,9 @@ __all__ = [
 ]
 
 MODES = ("sequential", "global")
+# The joints of each limb's chain, by name prefix: reset to the reference when the limb moves.
+LIMB_JOINT_PREFIX = {"right_foot": "RLEG_", "left_foot": "LLEG_", "right_hand": "RARM_",
+                     "left_hand": "LARM_"}
 
 
 @dataclass(frozen=True)
@@ -517,12 +519,7 @@ def plan_climb(ladder: LadderSpec, *, jaw_stop_rad: float, direction: str = "up"
     See :func:`plan_stances` for the other arguments and the errors."""
     if direction not in ("up", "down"):
         raise PlanningError(f"direction {direction!r}; allowed: 'up', 'down'")
-    pattern = default_pattern(ladder) if pattern is None else pattern
-    if isinstance(pattern, str):
-        if pattern not in CLIMBING_PATTERNS:
-            raise PlanningError(f"unknown climbing pattern {pattern!r}; known: "
-                                f"{sorted(CLIMBING_PATTERNS)}")
-        pattern = CLIMBING_PATTERNS[pattern]
+    pattern = resolve_pattern(ladder, pattern)
     stances = climbing_sequence(ladder, pattern, target_rung, to_landing)
     plan = plan_stances(ladder, stances, jaw_stop_rad=jaw_stop_rad, mode=mode, direction="up",
                         pattern=pattern, settings=settings, robot=robot)

@@ -190,10 +190,6 @@ def clearance_pairs(collision: CollisionGeometry, stance: Stance,
             if robot_geom not in own.get(ladder_geom, ())]
 
 
-LIMB_JOINT_PREFIX = {"right_foot": "RLEG_", "left_foot": "LLEG_", "right_hand": "RARM_",
-                     "left_hand": "LARM_"}
-
-
 def reference_posture(robot: RobotModel, ladder: LadderSpec, stance: Stance) -> np.ndarray:
     """(nq,) the posture the generator stays close to: half-sitting behind the ladder while
     both feet are on the floor, else crouched (``CLIMBING_REFERENCE``: arms forward, legs
