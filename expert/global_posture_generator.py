@@ -9,8 +9,10 @@ its frame has the same world placement in both,
     p_i(q_i) - p_{i+1}(q_{i+1}) = 0,        log3(R_i(q_i) R_{i+1}(q_{i+1})^T) = 0,
 
 which matters where the contact's model leaves the frame free (a slide along a bar, a position
-inside a rectangle, a rotation about a bar): without the link, each stance would pick its own
-spot. The cost is the sum of the stances' costs, C = sum_i C_i.
+inside a rectangle): without the link, each stance would pick its own spot. A contact on a bar
+(cylindrical in both stances) is linked by its point on the bar and the bar's direction: it may
+still turn about the bar from one stance to the next. The cost is the sum of the stances' costs,
+C = sum_i C_i.
 
 Method: a sequential QP as in :func:`expert.posture_generator.generate_posture`, on the stacked
 x = (dq_1, lambda_1, ..., dq_N, lambda_N). Each iteration linearizes every stance at its own
@@ -111,19 +113,35 @@ def _frame_state(problem: PostureProblem, q: np.ndarray,
 
 
 def _linking_rows(problems, qs, link) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """(value (6,), Ji (6, nv_i), Jj (6, nv_j), residuals (position, orientation)) of the
-    link: value + Ji dq_i + Jj dq_j ~ 0."""
+    """(value (m,), Ji (m, nv_i), Jj (m, nv_j), residuals (position, orientation)) of the
+    link: value + Ji dq_i + Jj dq_j ~ 0. A contact on a bar (the cylindrical model in both
+    stances) is linked by its point on the bar and the bar's direction only (m = 5): it may
+    turn about the bar between the stances, as a held contact does from one stance to the
+    next in the one-by-one planner. Any other contact: the whole placement (m = 6)."""
     i, name = link
-    frame = {t.contact.name: t.contact.frame for t in problems[i].contacts}[name]
+    target_i = {t.contact.name: t for t in problems[i].contacts}[name]
+    target_j = {t.contact.name: t for t in problems[i + 1].contacts}[name]
+    frame = target_i.contact.frame
     placement_i, jacobian_i = _frame_state(problems[i], qs[i], frame)
     placement_j, jacobian_j = _frame_state(problems[i + 1], qs[i + 1], frame)
+    on_bar = target_i.model == target_j.model == "cylindrical"
+    point = target_i.point_in_frame if on_bar else np.zeros(3)
+    offset_i, offset_j = placement_i.rotation @ point, placement_j.rotation @ point
     rotation = placement_i.rotation @ placement_j.rotation.T
     angle = pin.log3(rotation)
     left = pin.Jlog3(rotation) @ rotation.T
-    value = np.concatenate([placement_i.translation - placement_j.translation, angle])
-    rows_i = np.vstack([jacobian_i[:3], left @ jacobian_i[3:]])
-    rows_j = np.vstack([-jacobian_j[:3], -left @ rotation @ jacobian_j[3:]])
-    residuals = np.array([np.linalg.norm(value[:3]), np.linalg.norm(angle)])
+    position = (placement_i.translation + offset_i) - (placement_j.translation + offset_j)
+    linear_i = jacobian_i[:3] - pin.skew(offset_i) @ jacobian_i[3:]
+    linear_j = jacobian_j[:3] - pin.skew(offset_j) @ jacobian_j[3:]
+    angular_i, angular_j = left @ jacobian_i[3:], -left @ rotation @ jacobian_j[3:]
+    if on_bar:  # only the angle's components normal to the bar (world)
+        axis = target_i.placement.rotation[:, 0]
+        normal = np.linalg.svd(np.eye(3) - np.outer(axis, axis))[0][:, :2].T  # (2, 3)
+        angle, angular_i, angular_j = normal @ angle, normal @ angular_i, normal @ angular_j
+    value = np.concatenate([position, angle])
+    rows_i = np.vstack([linear_i, angular_i])
+    rows_j = np.vstack([-linear_j, angular_j])
+    residuals = np.array([np.linalg.norm(position), np.linalg.norm(angle)])
     return value, rows_i, rows_j, residuals
 
 
@@ -169,7 +187,7 @@ def _global_step(problems, qs, lams, shared, penalty_only=False, step_limit=None
     for link in shared:
         i = link[0]
         value, rows_i, rows_j, _ = _linking_rows(problems, qs, link)
-        rows = np.zeros((6, n))
+        rows = np.zeros((value.size, n))
         nv_i, nv_j = rows_i.shape[1], rows_j.shape[1]
         rows[:, offsets[i]:offsets[i] + nv_i] = rows_i
         rows[:, offsets[i + 1]:offsets[i + 1] + nv_j] = rows_j

@@ -442,9 +442,26 @@ def _improve_globally(ctx: _Context, stances: list[Stance],
         old = sum(posture_cost(solved[i][0], solved[i][1].q, solved[i][1].lambdas)
                   for i in range(start, stop))
         new = sum(posture_cost(p, r.q, r.lambdas) for p, r in zip(problems, result.stances))
-        if new < old:
-            solved[start:stop] = list(zip(problems, result.stances))
+        if new >= old:
+            continue
+        candidate = solved[:start] + list(zip(problems, result.stances)) + solved[stop:]
+        if _window_passes(ctx, stances, candidate, start, stop):
+            solved = candidate
     return solved
+
+
+def _window_passes(ctx: _Context, stances: list[Stance],
+                   solved: list[tuple[PostureProblem, PostureResult]], start: int, stop: int
+                   ) -> bool:
+    """The checker on stances [start - 1, stop] of ``solved``: a window linked inside may
+    turn a contact about its bar farther than a held contact may, from one stance to the
+    next."""
+    low, high = max(start - 1, 0), min(stop + 1, len(stances))
+    planned = [_planned_stance(ctx, stances[i], *solved[i]) for i in range(low, high)]
+    model = ctx.robot.model
+    plan = Plan(ctx.ladder, ctx.jaw_stop_rad, "up", "global",
+                [model.names[j] for j in range(2, model.njoints)], planned)
+    return check_plan(plan, ctx.robot, held_turn_rad=HELD_TURN_RAD).passed
 
 
 def plan_stances(ladder: LadderSpec, stances: list[Stance], *, jaw_stop_rad: float,

@@ -116,6 +116,18 @@ def placement_gap(robot, q_a, q_b, frame):
             float(np.linalg.norm(pin.log3(a.rotation @ b.rotation.T))))
 
 
+def bar_contact_gap(robot, q_a, q_b, target):
+    """(position [m], bar-axis angle [rad]) difference, between two postures, of a contact on
+    a bar: the frame's point held on the bar's axis and the frame's axis along the bar (the
+    contact may turn about the bar)."""
+    frame = target.contact.frame
+    a, b = frame_placement(robot, q_a, frame), frame_placement(robot, q_b, frame)
+    point = target.point_in_frame
+    axis_a, axis_b = a.rotation @ target.bar_axis_in_frame, b.rotation @ target.bar_axis_in_frame
+    return (float(np.linalg.norm(a.act(point) - b.act(point))),
+            float(np.arccos(np.clip(axis_a @ axis_b, -1.0, 1.0))))
+
+
 @pytest.fixture(scope="module")
 def two_stances(robot):
     spec = ladder_preset("iso14122")
@@ -141,9 +153,12 @@ def test_two_stances_share_their_common_contacts(robot, two_stances):
             assert distance.distance >= pair.margin_m - 1e-4, (pair, distance.distance)
         figures.append(f"residual {residual:.2e} N, max |tau|/effort {fraction:.3f}")
     gaps = {}
+    targets = {t.contact.name: t for t in problem_a.contacts}
     for name, frame in SHARED_FRAMES.items():
-        position, orientation = placement_gap(robot, result.stances[0].q,
-                                              result.stances[1].q, frame)
+        # Every contact here is on a bar (cylindrical): linked by its point on the bar and the
+        # bar's direction, free to turn about the bar.
+        position, orientation = bar_contact_gap(robot, result.stances[0].q,
+                                                result.stances[1].q, targets[name])
         assert position < 1e-4 and orientation < 1e-4, (frame, position, orientation)
         gaps[frame] = (position, orientation)
         assert result.linking[f"stance 0-1:{name}:position"] < 1e-4
@@ -161,7 +176,7 @@ def test_two_stances_share_their_common_contacts(robot, two_stances):
     assert not alone_b.converged or alone[largest][0] > 1e-3, alone
     print(f"\nglobal: {result.iterations} iterations, {result.solve_time_ms:.0f} ms; "
           f"A: {figures[0]}; B: {figures[1]}")
-    print("global shared-frame gaps [m, rad]: " + ", ".join(
+    print("global shared-contact gaps (bar point, bar axis) [m, rad]: " + ", ".join(
         f"{f} {p:.1e}/{o:.1e}" for f, (p, o) in gaps.items()))
     print(f"alone: A {alone_a.iterations} it {alone_a.solve_time_ms:.0f} ms, "
           f"B {alone_b.iterations} it {alone_b.solve_time_ms:.0f} ms ({alone_b.status[:80]}); gaps "
