@@ -48,8 +48,8 @@ from expert.posture_generator import (
     PostureProblem,
     PostureResult,
     PostureWeights,
-    _normal_to_bar_in_frame,
     generate_posture,
+    normal_to_bar_in_frame,
     posture_cost,
 )
 from expert.robot_model import RobotModel
@@ -166,7 +166,7 @@ def held_target(target: ContactTarget, frame_placement: pin.SE3) -> ContactTarge
     along = float(target.placement.rotation[:, 0] @ (point - target.placement.translation))
     if target.turn_range is not None:  # its own bounds (a sole's rock) hold as they are
         return replace(target, slide_range=(along, along))
-    reference = frame_placement.rotation @ _normal_to_bar_in_frame(target)
+    reference = frame_placement.rotation @ normal_to_bar_in_frame(target)
     return replace(target, slide_range=(along, along), turn_range=(-HELD_TURN_RAD, HELD_TURN_RAD),
                    turn_reference=reference)
 

@@ -9,7 +9,8 @@ forces lambda (cone-edge weights) such that
       free in yaw, its origin inside a rectangle of the plane (4 inequalities);
     - "cylindrical": a point of the frame on the bar's axis (2), the frame's bar axis along the
       bar's axis T (2), free to rotate about the bar and to slide along it within
-      [w_min, w_max] (2 inequalities);
+      [w_min, w_max] (2 inequalities), and optionally to turn about it only within a range
+      (``turn_range``: a sole rocking on a rung, a held clamp);
 * static equilibrium with torque bounds: tau = g(q) - sum_c J_c(q)^T W_c lambda_c with the
   free-flyer rows of tau zero and |tau_actuated| <= effortLimit (J_c the contact frame's LOCAL
   Jacobian, W_c the contact's ``wrench_basis``: forces in the friction cones, lambda >= 0);
@@ -66,6 +67,7 @@ __all__ = [
     "clearance_pairs_for",
     "generate_posture",
     "jaw_motor_torque",
+    "normal_to_bar_in_frame",
     "posture_cost",
     "static_torque",
     "turn_about_bar",
@@ -286,7 +288,7 @@ def _contact_rows(robot: RobotModel, target: ContactTarget) -> _Rows:
                  np.array(upper, dtype=float))
 
 
-def _normal_to_bar_in_frame(target: ContactTarget) -> np.ndarray:
+def normal_to_bar_in_frame(target: ContactTarget) -> np.ndarray:
     """The frame's first unit axis (x, else z) normal to ``bar_axis_in_frame``."""
     for axis in (np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, 1.0])):
         normal = axis - (axis @ target.bar_axis_in_frame) * target.bar_axis_in_frame
@@ -299,7 +301,7 @@ def turn_about_bar(target: ContactTarget, rotation: np.ndarray) -> float:
     """The frame's turn [rad] about the bar's axis T from ``target.turn_reference``, in
     (-pi, pi], positive about T."""
     axis_t = target.placement.rotation[:, 0]
-    direction = rotation @ _normal_to_bar_in_frame(target)
+    direction = rotation @ normal_to_bar_in_frame(target)
     reference = target.turn_reference
     return float(np.arctan2(np.cross(reference, direction) @ axis_t, reference @ direction))
 
