@@ -358,7 +358,7 @@ def _repair(ctx: _Context, stances: list[Stance],
 
 
 PERIOD_SEARCH_STANCES = 16  # how far back a climb's repeating stance is looked for
-REPAIR_WINDOWS = (2, 3)
+REPAIR_WINDOWS = (2, 3, 4, 6, 8)
 PARTNER = {"right_foot": "left_foot", "left_foot": "right_foot", "right_hand": "left_hand",
            "left_hand": "right_hand"}
 # HRP-2's legs (hip yaw, roll, pitch, knee, ankle pitch, roll) and arms (shoulder pitch, roll,
