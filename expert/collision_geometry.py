@@ -176,6 +176,8 @@ class CollisionGeometry:
         self._request = coal.DistanceRequest()
         self._request.enable_signed_distance = True
         self._ladder_transforms = {name: s.transform for name, s in self.ladder_shapes.items()}
+        # Column of each ladder shape in distance_lower_bounds (rows: robot_geometry_index).
+        self.ladder_index = {name: j for j, name in enumerate(self.ladder_shapes)}
         self._point = coal.Sphere(0.0)
         capsules = [_bounding_capsule(shape) for shape in self.ladder_shapes.values()]
         self._ladder_capsules = (np.array([c[0] for c in capsules]).reshape(-1, 3),
@@ -218,7 +220,7 @@ class CollisionGeometry:
     # -- broad phase --------------------------------------------------------------------------
     def distance_lower_bounds(self, data: pin.Data) -> np.ndarray:
         """(n_robot, n_ladder) lower bounds [m] of the distance between each robot geom
-        (``robot_names`` order) and each ladder shape (``ladder_names`` order), from bounding
+        (``robot_geometry_index``) and each ladder shape (``ladder_index``), from bounding
         spheres and capsules: a pair whose bound exceeds a threshold is that far apart at
         least, without a coal query."""
         if not self.ladder_shapes:

@@ -189,9 +189,6 @@ class _Context:
             limb: [model.idx_qs[j] for j in range(2, model.njoints)
                    if model.names[j].startswith(prefix)]
             for limb, prefix in LIMB_JOINT_PREFIX.items()}
-        # Each chain's joints, in order: which change sign in the left-right mirror (yaw and
-        # roll axes); legs and arms alike have 6 joints, mirrored the same way.
-        self.mirror_signs = MIRROR_SIGNS
 
     def problem(self, stance: Stance, fixed: dict[str, pin.SE3] | None = None,
                 released: LimbContact | None = None, banded: bool = True) -> PostureProblem:
@@ -220,7 +217,7 @@ class _Context:
         if stance.surface(partner) != added.surface:
             return None
         q = q.copy()
-        signs = self.mirror_signs["RLEG_" if added.is_foot else "RARM_"]
+        signs = MIRROR_SIGNS["RLEG_" if added.is_foot else "RARM_"]
         for mine, theirs, sign in zip(self.limb_q_indices[added.limb],
                                       self.limb_q_indices[partner], signs):
             q[mine] = np.clip(sign * q[theirs], self.robot.model.lowerPositionLimit[mine],

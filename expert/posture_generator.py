@@ -416,11 +416,10 @@ def _clearance_rows(problem: PostureProblem, activation_m: float) -> tuple[_Rows
     robot, collision = problem.robot, problem.collision
     rows, values, lower, deficits = [], [], [], []
     bounds = collision.distance_lower_bounds(robot.data)
-    robot_index = {name: i for i, name in enumerate(collision.robot_names)}
-    ladder_index = {name: j for j, name in enumerate(collision.ladder_names)}
     for pair in problem.clearance_pairs:
-        j = ladder_index.get(pair.other_geom)
-        if j is not None and bounds[robot_index[pair.robot_geom], j] > pair.margin_m + activation_m:
+        j = collision.ladder_index.get(pair.other_geom)
+        i = collision.robot_geometry_index[pair.robot_geom]
+        if j is not None and bounds[i, j] > pair.margin_m + activation_m:
             deficits.append(0.0)  # farther than the bound: no row, no deficit
             continue
         result = collision.distance(robot.data, pair.robot_geom, pair.other_geom)
