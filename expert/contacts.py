@@ -38,6 +38,10 @@ class Contact:
         n_edges: edges of each point's linearized cone.
         free_axes: axes of the frame's 6D velocity (vx, vy, vz, wx, wy, wz, LOCAL frame) the
             no-motion constraint leaves free (the selection matrix S of the paper's eq. 2).
+        free_twists: (m, 6) further free motions, as twists (v, w) of the frame [m/s, rad/s],
+            LOCAL frame: a clamp turning about its bar (:func:`turning_about_bar`).
+        force_weight: the QP's weight on this contact's ||lambda||^2 beyond the global
+            regularization; raised to unload the contact before it is removed.
     """
 
     name: str
@@ -48,6 +52,8 @@ class Contact:
     friction: float
     n_edges: int = 4
     free_axes: tuple[int, ...] = field(default_factory=tuple)
+    free_twists: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)))
+    force_weight: float = 0.0
 
     def __post_init__(self) -> None:
         if self.kind not in CONTACT_KINDS:
@@ -66,6 +72,22 @@ class Contact:
         edges = self._edges_local  # (k, n_edges, 3)
         moments = np.cross(self.points[:, None, :], edges)  # (k, n_edges, 3)
         self.wrench_basis = np.vstack([edges.reshape(-1, 3).T, moments.reshape(-1, 3).T])
+
+    def selection(self) -> np.ndarray:
+        """S (6 - m, 6): orthonormal rows spanning the twists the no-motion constraint holds,
+        the complement of ``free_axes`` and ``free_twists`` (LOCAL frame)."""
+        twists = np.asarray(self.free_twists, dtype=float).reshape(-1, 6)
+        key = (tuple(self.free_axes), twists.tobytes())
+        if getattr(self, "_selection_key", None) != key:
+            free = np.vstack([np.eye(6)[list(self.free_axes)], twists])
+            if twists.shape[0] == 0:  # the unit rows of the kept axes
+                selection = np.eye(6)[[a for a in range(6) if a not in self.free_axes]]
+            else:
+                _, singular, vt = np.linalg.svd(free)
+                rank = int(np.sum(singular > 1e-9 * max(1.0, singular[0])))
+                selection = vt[rank:]
+            self._selection_key, self._selection = key, selection
+        return self._selection
 
     @property
     def n_lambda(self) -> int:
@@ -139,3 +161,20 @@ def clamp_on_bar(name: str, side: str, friction: float) -> Contact:
     # Normals point from the world (the bar) into the robot: opposite to the face's push on it.
     return Contact(name, f"{side}_gripper", "clamp_on_bar", points,
                    -np.asarray(normals), friction)
+
+
+def turning_about_bar(contact: Contact, axis_point_local: np.ndarray) -> Contact:
+    """``contact`` (a clamp, its bar along the frame's y axis) left free to turn about the bar's
+    axis, which passes through ``axis_point_local`` [m] (frame coordinates): the paper's
+    cylindrical contact, whose rotation about the rung is not constrained. Returns it."""
+    if contact.kind != "clamp_on_bar":
+        raise ControllerError(f"contact {contact.name}: only a clamp turns about its bar, "
+                              f"not a {contact.kind}")
+    c = np.asarray(axis_point_local, dtype=float)
+    if c.shape != (3,) or not np.all(np.isfinite(c)):
+        raise ControllerError(f"contact {contact.name}: axis point must be 3 finite values, "
+                              f"got {axis_point_local!r}")
+    # The frame's velocity when it turns at 1 rad/s about y through c: v = c x w.
+    turn = np.concatenate([np.cross(c, [0.0, 1.0, 0.0]), [0.0, 1.0, 0.0]])
+    contact.free_twists = turn[None, :]
+    return contact

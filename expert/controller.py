@@ -28,7 +28,7 @@ from expert.tasks import Task
 from expert.whole_body_qp import QPSolution, QPStatus, WholeBodyQP
 from ladder_env.actions import ActionMapping
 from ladder_env.observation_layout import observation_structure
-from models.errors import InvalidObservationError
+from models.errors import ControllerError, InvalidObservationError
 from models.hrp2 import servo_command_ranges
 from models.ladder_spec import LadderSpec
 from models.stance_geometry import LadderStance, foot_half_spacing, sole_on_rung_position
@@ -113,6 +113,23 @@ class Controller:
             return np.mean(targets, axis=0) - np.mean(soles, axis=0)
 
         self._reset(observation, on_rungs)
+
+    def reset_in_contacts(self, observation: np.ndarray,
+                          frame_positions_world: dict[str, np.ndarray]) -> None:
+        """Starts the model from the sensed joint angles in a known stance (a planned one): the
+        attitude from the IMU, translated so that the contact frames' mean is at the mean of
+        ``frame_positions_world`` (frame name -> its known world position [m])."""
+        if not frame_positions_world:
+            raise ControllerError("reset_in_contacts needs at least one contact frame")
+        frames = list(frame_positions_world)
+        known = np.mean([np.asarray(frame_positions_world[f], float) for f in frames], axis=0)
+
+        def onto_contacts(_soles: list[np.ndarray]) -> np.ndarray:
+            data = self.robot.data
+            return known - np.mean([data.oMf[self.robot.frame_id(f)].translation
+                                    for f in frames], axis=0)
+
+        self._reset(observation, onto_contacts)
 
     def _reset(self, observation: np.ndarray, translation_of_soles) -> None:
         sensed = self.parse(observation)

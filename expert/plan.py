@@ -14,7 +14,7 @@ from __future__ import annotations
 import json
 import os
 import tempfile
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -26,7 +26,7 @@ from models.ladder_spec import LadderSpec
 
 __all__ = ["PLAN_FORMAT_VERSION", "Plan", "PlannedContact", "PlannedStance"]
 
-PLAN_FORMAT_VERSION = 1
+PLAN_FORMAT_VERSION = 2  # 2: the transition postures
 
 
 @dataclass
@@ -92,6 +92,11 @@ class PlannedStance:
         cost: the posture generator's cost at the solution.
         residuals: the generator's residuals at the solution.
         iterations / solve_time_ms: the SQP iterations and wall time spent on it.
+        transition: the posture of the change into this stance (None for the first): the
+            contacts of this stance and of the one before all placed, but forces only on the
+            contacts both share (the limb about to leave, or just touching down, unloaded). Its
+            ``stance`` is that union. A controller lifts a limb off, or puts it down, there:
+            the change then moves no other limb and loads no contact the real robot lacks.
     """
 
     stance: Stance
@@ -102,6 +107,7 @@ class PlannedStance:
     residuals: dict[str, float] = field(default_factory=dict)
     iterations: int = 0
     solve_time_ms: float = 0.0
+    transition: PlannedStance | None = None
 
     def contact(self, limb: str) -> PlannedContact:
         for contact in self.contacts:
@@ -113,15 +119,18 @@ class PlannedStance:
         return {"stance": self.stance.to_list(), "q": self.q.tolist(),
                 "contacts": [c.to_dict() for c in self.contacts], "tau": self.tau.tolist(),
                 "cost": self.cost, "residuals": self.residuals,
-                "iterations": self.iterations, "solve_time_ms": self.solve_time_ms}
+                "iterations": self.iterations, "solve_time_ms": self.solve_time_ms,
+                "transition": None if self.transition is None else self.transition.to_dict()}
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> PlannedStance:
+        transition = data.get("transition")
         return cls(Stance.from_list(data["stance"]), np.asarray(data["q"], dtype=float),
                    [PlannedContact.from_dict(c) for c in data["contacts"]],
                    np.asarray(data["tau"], dtype=float), float(data["cost"]),
                    {str(k): float(v) for k, v in data.get("residuals", {}).items()},
-                   int(data.get("iterations", 0)), float(data.get("solve_time_ms", 0.0)))
+                   int(data.get("iterations", 0)), float(data.get("solve_time_ms", 0.0)),
+                   None if transition is None else cls.from_dict(transition))
 
 
 @dataclass
@@ -168,10 +177,17 @@ class Plan:
 
     def reversed(self) -> Plan:
         """The reverse plan (climbing down the way this plan climbs up, or up from a descent):
-        the same postures in the opposite order."""
+        the same postures in the opposite order. A transition posture serves both ways (its
+        contacts are the union of the two stances', its forces on their intersection), so
+        the change between stances i and i + 1 keeps it."""
+        backwards = list(reversed(self.stances))
+        following = [None] + [self.stances[len(self.stances) - j].transition
+                              for j in range(1, len(backwards))]
+        stances = [replace(stance, transition=transition)
+                   for stance, transition in zip(backwards, following)]
         return Plan(self.ladder, self.jaw_stop_rad, "down" if self.direction == "up" else "up",
-                    self.mode, list(self.joint_names), list(reversed(self.stances)),
-                    self.pattern, self.planning_time_s)
+                    self.mode, list(self.joint_names), stances, self.pattern,
+                    self.planning_time_s)
 
     # -- JSON ------------------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:

@@ -1,7 +1,8 @@
 """An independent check of a plan's postures (issue 4): written from the ladder's and the
 robot's geometry, sharing no code with the posture generator's constraint functions.
 
-For each stance, at its posture q and its point forces:
+For each stance, and for the transition posture into it (``PlannedStance.transition``, whose
+checks are named "transition:..."), at its posture q and its point forces:
 
 * joint limits: every body joint inside its range;
 * contact placement: each contact's points on its surface within ``position_tol_m`` (a sole's
@@ -15,7 +16,8 @@ For each stance, at its posture q and its point forces:
   lie inside it);
 * collision margins: every robot geom at least ``margin_m`` (less ``distance_tol_m``) from
   every ladder shape, but a contact's own geoms from the surface it touches;
-* consecutive stances: a contact both share is at the same placement in both.
+* consecutive postures (stance i - 1, the transition into stance i, stance i): a contact both
+  share is at the same placement in both (on a round rung it may turn about the rung).
 
 Frames and units: world, z up; m, rad, N, N m. Never imports mujoco.
 """
@@ -28,7 +30,7 @@ import numpy as np
 import pinocchio as pin
 
 from expert.collision_geometry import CollisionGeometry
-from expert.plan import Plan, PlannedContact
+from expert.plan import Plan, PlannedContact, PlannedStance
 from expert.robot_model import RobotModel
 from expert.stances import rung_index
 from models.hrp2 import gripper as clamp
@@ -151,12 +153,17 @@ def _placement_errors(ladder: LadderSpec, contact: PlannedContact, placement: pi
     return max(on_top, off_step, outside_y), _tilt(rotation[:, 2], up)
 
 
-def _clearance_pairs(collision: CollisionGeometry, plan: Plan, index: int):
-    """The pairs to keep apart: not a contact's own geoms against its surface, in this stance
-    or (a contact just removed: the limb leaves from there) in the stance before."""
+def _touching(plan: Plan, index: int) -> list[tuple[str, str]]:
+    """The (limb, surface) pairs of stance ``index`` and (a contact just removed: the limb
+    leaves from there) of the stance before."""
     touching = [(c.limb, c.surface) for c in plan.stances[index].contacts]
     if index > 0:
         touching += [(c.limb, c.surface) for c in plan.stances[index - 1].contacts]
+    return touching
+
+
+def _clearance_pairs(collision: CollisionGeometry, touching: list[tuple[str, str]]):
+    """The pairs to keep apart: not a touching contact's own geoms against its surface."""
     own: dict[str, set[str]] = {}
     for limb, surface in touching:
         kind = "hand" if limb.endswith("hand") else "foot"
@@ -167,13 +174,32 @@ def _clearance_pairs(collision: CollisionGeometry, plan: Plan, index: int):
 
 def _check_stance(robot: RobotModel, collision: CollisionGeometry, plan: Plan, index: int,
                   tol: _Tolerances) -> tuple[dict[str, float], list[CheckFailure]]:
+    """Stance ``index``'s posture and, under "transition:" names, its transition posture."""
     planned = plan.stances[index]
+    touching = _touching(plan, index)
+    worst, failures = _check_posture(robot, collision, plan, planned, index, touching, tol)
+    if planned.transition is not None:
+        t_worst, t_failures = _check_posture(robot, collision, plan, planned.transition, index,
+                                             touching, tol, "transition:")
+        worst.update(t_worst)
+        failures += t_failures
+    elif index > 0:
+        failures.append(CheckFailure(index, "transition:missing", 1.0, 0.0,
+                                     "no transition posture into this stance"))
+    return worst, failures
+
+
+def _check_posture(robot: RobotModel, collision: CollisionGeometry, plan: Plan,
+                   planned: PlannedStance, index: int, touching: list[tuple[str, str]],
+                   tol: _Tolerances, prefix: str = ""
+                   ) -> tuple[dict[str, float], list[CheckFailure]]:
     model, data = robot.model, robot.model.createData()
     q = planned.q
     failures: list[CheckFailure] = []
     worst: dict[str, float] = {}
 
     def record(check: str, value: float, limit: float, detail: str = "") -> None:
+        check = prefix + check
         worst[check] = max(worst.get(check, -np.inf), value)
         if not value <= limit:
             failures.append(CheckFailure(index, check, value, limit, detail))
@@ -220,7 +246,7 @@ def _check_stance(robot: RobotModel, collision: CollisionGeometry, plan: Plan, i
     effort = model.effortLimit[6:]
     record("torque_over_limit_nm", float(np.max(np.abs(tau[6:]) - effort)), 1e-6)
 
-    for robot_geom, ladder_geom in _clearance_pairs(collision, plan, index):
+    for robot_geom, ladder_geom in _clearance_pairs(collision, touching):
         distance = collision.distance(data, robot_geom, ladder_geom).distance
         record("clearance_deficit_m", tol.margin_m - distance, tol.distance_m,
                f"{robot_geom} - {ladder_geom}")
@@ -238,8 +264,16 @@ def _distance_off_bar(ladder: LadderSpec, surface: str, a: pin.SE3, b: pin.SE3) 
 
 
 def _check_shared(plan: Plan, tol: _Tolerances, held_turn_rad: float) -> list[CheckFailure]:
+    """Each contact shared by consecutive postures (stance i - 1, the transition into i,
+    stance i) kept in place; failures are named after stance i."""
     failures = []
+    pairs = []
     for index, (before, after) in enumerate(zip(plan.stances, plan.stances[1:])):
+        if after.transition is None:
+            pairs.append((index, before, after))
+        else:
+            pairs += [(index, before, after.transition), (index, after.transition, after)]
+    for index, before, after in pairs:
         for contact in after.contacts:
             if before.stance.surface(contact.limb) != contact.surface:
                 continue

@@ -104,6 +104,9 @@ class PlannerSettings:
             one without a posture; another strategy makes other choices.
         global_window: stances solved together in the global mode (>= 2).
         global_max_iterations: SQP iterations per global window.
+        torque_fraction: the fraction of the effort limits a planned posture's static torques
+            may use (``PostureProblem.torque_fraction``): the rest is the margin the robot's
+            controller needs for what the rigid model misses.
     """
 
     weights: PostureWeights = field(default_factory=PostureWeights)
@@ -115,6 +118,7 @@ class PlannerSettings:
         Strategy(None, True))
     global_window: int = 3
     global_max_iterations: int = 60
+    torque_fraction: float = 0.75
 
     def __post_init__(self) -> None:
         if self.max_iterations < 1 or self.global_max_iterations < 1:
@@ -125,6 +129,8 @@ class PlannerSettings:
             raise PlanningError(f"global_window {self.global_window} must be >= 2")
         if not self.tolerance > 0:
             raise PlanningError(f"tolerance {self.tolerance} must be > 0")
+        if not 0.0 < self.torque_fraction <= 1.0:
+            raise PlanningError(f"torque_fraction {self.torque_fraction} must be in (0, 1]")
 
 
 @dataclass(frozen=True)
@@ -203,6 +209,7 @@ class _Context:
                                                      if banded else None))
         problem.max_iterations = self.settings.max_iterations
         problem.tolerance = self.settings.tolerance
+        problem.torque_fraction = self.settings.torque_fraction
         for index, (limb, target) in enumerate(zip(stance.contacts, problem.contacts)):
             if fixed and limb.limb in fixed:
                 problem.contacts[index] = held_target(target, fixed[limb.limb])
@@ -307,6 +314,35 @@ def _solve_sequential(ctx: _Context, stances: list[Stance], q_start: np.ndarray 
             raise PlanInfeasibleError(_report(index, stances, best))
         q_previous = solved[-1][1].q
     return solved
+
+
+def _solve_transition(ctx: _Context, stances: list[Stance],
+                      solved: list[tuple[PostureProblem, PostureResult]], index: int
+                      ) -> tuple[Stance, PostureProblem, PostureResult]:
+    """The transition posture into stance ``index`` (``PlannedStance.transition``): the
+    contacts of the larger of the two stances, held where that stance put them, the changed
+    one unloaded. Raises PlanInfeasibleError when it has none."""
+    before, after = stances[index - 1], stances[index]
+    change = before.change_to(after)
+    larger = index - 1 if change.kind == "remove" else index
+    union = stances[larger]
+    larger_problem, larger_result = solved[larger]
+    placements = _frame_placements(ctx.robot, larger_result.q, larger_problem, union)
+    problem = ctx.problem(union, placements)
+    for k, limb in enumerate(union.contacts):
+        if limb == change.contact:
+            problem.contacts[k] = replace(problem.contacts[k], carries_force=False)
+    best = None
+    for q_init in (larger_result.q, solved[index - 1 if larger == index else index][1].q,
+                   problem.q_ref):
+        result = generate_posture(problem, q_init)
+        if result.converged:
+            return union, problem, result
+        if best is None or _badness(result) < _badness(best):
+            best = result
+    report = _report(index, stances, best)
+    raise PlanInfeasibleError(replace(report, change=f"{report.change}; its transition "
+                                      f"posture, {change.contact.limb} unloaded"))
 
 
 def _window_problems(ctx: _Context, stances: list[Stance],
@@ -511,6 +547,9 @@ def plan_stances(ladder: LadderSpec, stances: list[Stance], *, jaw_stop_rad: flo
         solved = _improve_globally(ctx, stances, solved)
     planned = [_planned_stance(ctx, stance, problem, result)
                for stance, (problem, result) in zip(stances, solved)]
+    for index in range(1, len(stances)):
+        union, problem, result = _solve_transition(ctx, stances, solved, index)
+        planned[index].transition = _planned_stance(ctx, union, problem, result)
     model = ctx.robot.model
     plan = Plan(ladder, jaw_stop_rad, direction, mode,
                 [model.names[j] for j in range(2, model.njoints)], planned,

@@ -107,6 +107,8 @@ class ContactTarget:
             ``turn_reference``, or None (free to turn).
         turn_reference: cylindrical only: (3,) world direction, normal to the bar, that the
             frame's first axis normal to ``bar_axis_in_frame`` points along at turn 0.
+        carries_force: False for a contact placed but not loaded (its forces held at 0): the
+            limb about to leave, or just touching down, in a transition posture.
     """
 
     contact: Contact
@@ -118,6 +120,7 @@ class ContactTarget:
     bar_axis_in_frame: np.ndarray = field(default_factory=lambda: np.array([0.0, 1.0, 0.0]))
     turn_range: tuple[float, float] | None = None
     turn_reference: np.ndarray = field(default_factory=lambda: np.array([1.0, 0.0, 0.0]))
+    carries_force: bool = True
 
     def __post_init__(self) -> None:
         if self.model not in CONTACT_MODELS:
@@ -174,6 +177,9 @@ class PostureProblem:
         clearance_activation_m: pairs farther than margin + this are left out of an iteration.
         max_step: largest |dq| component per iteration [rad or m].
         max_iterations / tolerance: the stopping rule.
+        torque_fraction: the fraction of the effort limits the posture's static torques may
+            use, (0, 1]: a margin for what the rigid model misses on the real robot (the ankle
+            bushes, servo sag, clamp gaps), which loads the joints beyond the model's torques.
     """
 
     robot: RobotModel
@@ -186,6 +192,11 @@ class PostureProblem:
     max_step: float = 0.1
     max_iterations: int = 200
     tolerance: float = 1e-4
+    torque_fraction: float = 1.0
+
+    def effort_limit(self) -> np.ndarray:
+        """(nv - 6,) the actuated joints' torque bounds the posture keeps [N m]."""
+        return self.torque_fraction * self.robot.model.effortLimit[6:]
 
 
 @dataclass
@@ -449,6 +460,8 @@ def _check_problem(problem: PostureProblem, q_init: np.ndarray) -> None:
                                   f"{vector.shape}")
     if not problem.contacts:
         raise ControllerError("a posture problem needs at least one contact")
+    if not 0.0 < problem.torque_fraction <= 1.0:
+        raise ControllerError(f"torque_fraction {problem.torque_fraction} must be in (0, 1]")
     names = [t.contact.name for t in problem.contacts]
     if len(set(names)) != len(names):
         raise ControllerError(f"contact names must be unique, got {names}")
@@ -471,6 +484,12 @@ def _update_kinematics(robot: RobotModel, q: np.ndarray) -> None:
     pin.updateFramePlacements(robot.model, robot.data)
 
 
+def _loaded_mask(targets: list[ContactTarget]) -> np.ndarray:
+    """(n_lambda,) bool: the cone weights of the contacts that carry force."""
+    return np.concatenate([np.full(t.contact.n_lambda, t.carries_force) for t in targets]
+                          ) if targets else np.zeros(0, dtype=bool)
+
+
 def _split(lam: np.ndarray, targets: list[ContactTarget]) -> list[np.ndarray]:
     sizes = np.cumsum([t.contact.n_lambda for t in targets])[:-1]
     return np.split(lam, sizes)
@@ -487,7 +506,7 @@ def _residuals(problem: PostureProblem, q: np.ndarray, lam: np.ndarray,
             np.max(_contact_rows(robot, target).violation()))
     tau = static_torque(robot, q, targets, _split(lam, targets))
     residuals["equilibrium"] = float(np.max(np.abs(tau[:6])))
-    effort = robot.model.effortLimit[6:]
+    effort = problem.effort_limit()
     residuals["torque_limit"] = float(max(np.max(np.abs(tau[6:]) - effort), 0.0))
     if problem.clearance_pairs:
         _update_kinematics(robot, q)
@@ -577,7 +596,7 @@ def _stance_block(problem: PostureProblem, q: np.ndarray, lam: np.ndarray,
     equilibrium = np.hstack([derivative, -force_map])
     eq_rows += list(equilibrium[:6])
     eq_rhs += list(-gravity[:6])
-    effort = model.effortLimit[6:]
+    effort = problem.effort_limit()
     in_rows += list(equilibrium[6:])
     in_lower += list(-effort - gravity[6:])
     in_upper += list(effort - gravity[6:])
@@ -595,7 +614,8 @@ def _stance_block(problem: PostureProblem, q: np.ndarray, lam: np.ndarray,
             in_upper.append(QP_INFINITY)
 
     lower = np.concatenate([np.full(nv, -step_limit), np.zeros(n_lambda)])
-    upper = np.concatenate([np.full(nv, step_limit), np.full(n_lambda, QP_INFINITY)])
+    upper = np.concatenate([np.full(nv, step_limit),
+                            np.where(_loaded_mask(targets), QP_INFINITY, 0.0)])
     lower[6:nv] = np.maximum(lower[6:nv], model.lowerPositionLimit[7:] - q[7:])
     upper[6:nv] = np.minimum(upper[6:nv], model.upperPositionLimit[7:] - q[7:])
     lower[6:nv] = np.minimum(lower[6:nv], 0.0)
@@ -708,6 +728,7 @@ def generate_posture(problem: PostureProblem, q_init: np.ndarray,
             raise ControllerError(f"lambda_init must be {n_lambda} finite values, got shape "
                                   f"{lambda_init.shape}")
         lam = np.maximum(lambda_init, 0.0)
+    lam[~_loaded_mask(targets)] = 0.0
     step = np.inf
     failure = ""
     iterations = 0

@@ -22,6 +22,12 @@ below FALL_WAIST_HEIGHT_M, or the waist tilted more than FALL_TILT_RAD), a servo
 the servo protection, or an unstable simulation. truncated: only the TimeLimit of the
 registration (``max_episode_steps``).
 
+## Reset options
+``reset(seed=..., options={"initial_qpos": qpos, "shut_clamps": ("right", "left")})`` starts
+from a given MuJoCo state (nq,) instead of the task's start, for example a planned posture
+placed by ``ladder_env.initial_posture.planned_qpos``, with those clamps shut; it settles in
+contact before the first observation. Any other key is an error.
+
 ## Info (the same keys at every step and at reset)
 is_success / success, failure ("none", "fall", "servo_off", "simulation_unstable"),
 highest_rung (per limb, the highest level touched so far: 0 floor or none, i rung i,
@@ -66,6 +72,8 @@ FAILURE_PENALTY = 10.0
 FALL_WAIST_HEIGHT_M = 0.3
 FALL_TILT_RAD = 1.2
 UNSTABLE_SPEED = 1000.0  # [m/s] or [rad/s]: far beyond any motion of HRP-2, even an impact
+HANDS = ("right", "left")  # the order of models.hrp2.GRIPPER_JOINTS
+RESET_OPTIONS = ("initial_qpos", "shut_clamps")
 SETTLE_STEPS_ON_LADDER = 100  # physics steps at reset so an on-ladder start settles in contact
 JAW_SHUT_COMMAND_RAD = -1.0  # normalized command that presses a jaw shut (the range's low end)
 FAILURES = ("none", "fall", "servo_off", "simulation_unstable")
@@ -161,9 +169,7 @@ class LadderEnv(gym.Env):
     # -- Gymnasium API ------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        if options:
-            raise InvalidEnvOptionError(
-                f"reset options {sorted(options)} are not supported; reset takes none")
+        start = _start_options(options)
         ladder = self._draw_ladder()
         if ladder != self._built_ladder:
             self.close()
@@ -178,11 +184,16 @@ class LadderEnv(gym.Env):
 
         mujoco.mj_resetData(self.model, self.data)
         jaw_stop = params.gripper.jaw_stop_rad
-        qpos = self.task.initial_qpos(self.model, ladder,
-                                      wrist_compliance=self.options.wrist_compliance,
-                                      jaw_stop_rad=jaw_stop)
+        if start.qpos is None:
+            qpos = self.task.initial_qpos(self.model, ladder,
+                                          wrist_compliance=self.options.wrist_compliance,
+                                          jaw_stop_rad=jaw_stop)
+            shut = ("right", "left") if self.task.starts_on_ladder else ()
+        else:
+            qpos = start.checked_qpos(self.model.nq)
+            shut = start.shut_clamps
         noise = self.randomization.initial_posture_noise_rad if self.randomization else None
-        if noise:
+        if noise and start.qpos is None:  # a state the caller gave is not perturbed
             body_servos = np.setdiff1d(np.arange(self.model.nu), self._jaw_actuators)
             qpos[self._servo_qpos[body_servos]] += self.np_random.uniform(
                 -noise, noise, body_servos.size)
@@ -191,11 +202,12 @@ class LadderEnv(gym.Env):
                                                           low, high)
         self.data.qpos[:] = qpos
         ctrl = qpos[self._servo_qpos].copy()
-        if self.task.starts_on_ladder:
-            ctrl[self._jaw_actuators] = self.model.actuator_ctrlrange[self._jaw_actuators, 0]
+        for hand in shut:  # a shut clamp presses with its full grip torque (the range's low end)
+            jaw = self._jaw_actuators[HANDS.index(hand)]
+            ctrl[jaw] = self.model.actuator_ctrlrange[jaw, 0]
         self.data.ctrl[:] = ctrl
         mujoco.mj_forward(self.model, self.data)
-        if self.task.starts_on_ladder:
+        if self.task.starts_on_ladder or start.qpos is not None:
             mujoco.mj_step(self.model, self.data, nstep=SETTLE_STEPS_ON_LADDER)
             self.data.time = 0.0
 
@@ -418,3 +430,38 @@ def _require_display() -> None:
         raise DisplayUnavailableError(
             'render_mode="human" needs a display (none found: set DISPLAY, or run under a '
             'virtual X server such as xvfb-run); offscreen modes: "rgb_array", "depth_array"')
+
+
+@dataclasses.dataclass(frozen=True)
+class _StartOptions:
+    """``reset(options=...)``: ``initial_qpos``, a MuJoCo state (nq,) to start from instead of
+    the task's start (for example a planned posture placed by
+    ``ladder_env.initial_posture.planned_qpos``), not perturbed by the randomization, settled
+    in contact for SETTLE_STEPS_ON_LADDER physics steps; ``shut_clamps``, the hands ("right",
+    "left") whose clamps start shut with that state."""
+
+    qpos: Any = None
+    shut_clamps: tuple[str, ...] = ()
+
+    def checked_qpos(self, nq: int) -> np.ndarray:
+        qpos = np.array(self.qpos, dtype=np.float64)
+        if qpos.shape != (nq,) or not np.all(np.isfinite(qpos)):
+            raise InvalidEnvOptionError(
+                f"reset option initial_qpos must be {nq} finite values (the scene's nq), got "
+                f"shape {qpos.shape}" + ("" if qpos.shape != (nq,) else " with NaN or inf"))
+        return qpos
+
+
+def _start_options(options: dict | None) -> _StartOptions:
+    options = dict(options or {})
+    unknown = sorted(set(options) - set(RESET_OPTIONS))
+    if unknown:
+        raise InvalidEnvOptionError(
+            f"unknown reset option(s) {unknown}; allowed: {list(RESET_OPTIONS)}")
+    shut = tuple(options.get("shut_clamps", ()))
+    bad = [hand for hand in shut if hand not in HANDS]
+    if bad:
+        raise InvalidEnvOptionError(f"reset option shut_clamps {bad}; allowed hands: {HANDS}")
+    if shut and options.get("initial_qpos") is None:
+        raise InvalidEnvOptionError("reset option shut_clamps needs initial_qpos beside it")
+    return _StartOptions(options.get("initial_qpos"), shut)

@@ -468,6 +468,32 @@ def test_reset_options_rejected(make_env):
     env = make_env("LadderClimb-v0")
     with pytest.raises(ValueError, match="bogus"):
         env.reset(seed=0, options={"bogus": 1})
+    nq = env.unwrapped.model.nq
+    with pytest.raises(ValueError, match=f"initial_qpos must be {nq} finite"):
+        env.reset(seed=0, options={"initial_qpos": np.zeros(3)})
+    with pytest.raises(ValueError, match="NaN"):
+        env.reset(seed=0, options={"initial_qpos": np.full(nq, np.nan)})
+    with pytest.raises(ValueError, match="'middle'"):
+        env.reset(seed=0, options={"initial_qpos": np.zeros(nq), "shut_clamps": ["middle"]})
+
+
+def test_reset_from_a_given_state(make_env):
+    """initial_qpos replaces the task's start (unperturbed, even with randomize=True) and
+    shut_clamps presses those clamps: the same state twice gives the same observation."""
+    env = make_env("LadderDescend-v0", randomize=True)
+    _, info = env.reset(seed=3)
+    sim = env.unwrapped
+    start = sim.data.qpos.copy()  # the task's own start, settled on the ladder
+    obs_a, info_a = env.reset(seed=3, options={"initial_qpos": start,
+                                               "shut_clamps": ("right", "left")})
+    obs_b, _ = env.reset(seed=3, options={"initial_qpos": start,
+                                          "shut_clamps": ("right", "left")})
+    assert np.array_equal(obs_a, obs_b)
+    assert info_a["grasping"]["right_hand"].startswith("rung_")
+    jaws = [sim.model.actuator(name).id for name in ("RARM_JOINT6", "LARM_JOINT6")]
+    assert np.array_equal(sim.data.ctrl[jaws], sim.model.actuator_ctrlrange[jaws, 0])
+    env.reset(seed=3, options={"initial_qpos": start})  # clamps not shut: commanded where they are
+    assert np.all(sim.data.ctrl[jaws] > sim.model.actuator_ctrlrange[jaws, 0])
 
 
 def test_step_before_reset_raises(env_id, make_env):

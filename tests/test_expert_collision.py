@@ -214,7 +214,8 @@ def test_rows_are_velocity_dampers(robot, on_ladder):
     context = type("Context", (), {"robot": robot, "dt": 0.005, "n_x": robot.nv + 7})()
     rows = constraint.compute_rows(context)
     witness = constraint.distances[near]
-    assert witness.distance < 0.05 < constraint.distances[far].distance
+    assert witness.distance < 0.05 < constraint.pair_distances(robot)[far].distance
+    assert far not in constraint.distances  # the broad phase left it out
     assert rows.A.shape == (1, robot.nv + 7)
     assert not rows.A[:, robot.nv:].any()
     row, drift = constraint.witness_terms(robot, *near, witness)

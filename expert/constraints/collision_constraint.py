@@ -97,12 +97,28 @@ class CollisionConstraint(Constraint):
                 raise ControllerError(f"collision pair {pair!r} has no robot geom; robot geoms: "
                                       f"{self.geometry.robot_names}")
             self.pairs.append((first, second))
-        self.distances: dict[tuple[str, str], PairDistance] = {}  # of the last compute_rows
+        # The pairs the last compute_rows measured (those the broad phase kept).
+        self.distances: dict[tuple[str, str], PairDistance] = {}
         self._checked_model = None
 
     def pair_distances(self, robot) -> dict[tuple[str, str], PairDistance]:
         """Every pair's distance at the model's last update()."""
         return {pair: self.geometry.distance(robot.data, *pair) for pair in self.pairs}
+
+    def near_pair_distances(self, robot) -> dict[tuple[str, str], PairDistance]:
+        """The distances of the pairs that may lie within the influence distance; a robot-ladder
+        pair whose bounding spheres and capsules are farther apart (the broad phase,
+        ``CollisionGeometry.distance_lower_bounds``) is left out without a coal query."""
+        geometry = self.geometry
+        bounds = geometry.distance_lower_bounds(robot.data)
+        near = {}
+        for first, second in self.pairs:
+            column = geometry.ladder_index.get(second)
+            if (column is not None and bounds[geometry.robot_geometry_index[first], column]
+                    >= self.influence):
+                continue
+            near[(first, second)] = geometry.distance(robot.data, first, second)
+        return near
 
     def witness_terms(self, robot, first: str, second: str, witness: PairDistance,
                       cache: dict | None = None) -> tuple[np.ndarray, float]:
@@ -149,7 +165,7 @@ class CollisionConstraint(Constraint):
             check_same_structure(self.geometry.model, robot.model)
             self._checked_model = robot.model
         nv, dt = robot.nv, context.dt
-        self.distances = self.pair_distances(robot)
+        self.distances = self.near_pair_distances(robot)
         rows, lower, cache = [], [], {}
         scale = self.damping / (self.influence - self.security)
         for (first, second), result in self.distances.items():

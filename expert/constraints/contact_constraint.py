@@ -3,8 +3,9 @@
     S (J_c qdd + Jdot_c v) = -S v_c / T
 
 J_c: the contact frame's 6D Jacobian (LOCAL frame), v_c its velocity, T the control period;
-the right side corrects the drift of integration. S selects the constrained axes: a contact's
-``free_axes`` are left out (e.g. the clamp's insertion axis under gripper force control).
+the right side corrects the drift of integration. S selects the constrained motions: a
+contact's ``free_axes`` (e.g. the clamp's insertion axis under gripper force control) and
+``free_twists`` (a clamp turning about its bar) are left out (``Contact.selection``).
 """
 
 from __future__ import annotations
@@ -30,9 +31,9 @@ class ContactConstraint(Constraint):
             drift = pin.getFrameClassicalAcceleration(robot.model, robot.data, frame,
                                                       pin.LOCAL).vector
             velocity = pin.getFrameVelocity(robot.model, robot.data, frame, pin.LOCAL).vector
-            kept = [axis for axis in range(6) if axis not in contact.free_axes]
-            rows.append(jacobian[kept])
-            rhs.append(-drift[kept] - self.velocity_correction * velocity[kept] / context.dt)
+            selection = contact.selection()
+            rows.append(selection @ jacobian)
+            rhs.append(selection @ (-drift - self.velocity_correction * velocity / context.dt))
         if not rows:
             empty = np.zeros((0, context.n_x))
             return LinearRows(empty, np.zeros(0), np.zeros(0))

@@ -1,0 +1,532 @@
+"""The climbing primitives between planned stances (seed paper, II), as FSM states.
+
+A contact change of the plan (:class:`expert.plan.Plan`) is carried out through its transition
+posture (``PlannedStance.transition``: both stances' contacts placed, the changed one unloaded):
+
+* a removal: :class:`ShiftPosture` to the transition posture with every contact held;
+  :class:`Unload` the limb (admittance on its force sensor: the QP's forces are the model's,
+  the servos are position-controlled, so the real load leaves the limb only when the model
+  yields to it); :class:`OpenClamp` for a hand. The limb is then free, held by its own tasks.
+* an addition: :class:`Transfer` the free limb clear of the ladder to above or behind its
+  target while the body goes to the next transition posture; :class:`Approach` slowly until
+  its force sensor confirms the contact; :class:`ShutClamp` for a hand; :class:`AddContact`;
+  :class:`ShiftPosture` to the new stance's posture.
+
+:func:`change_states` lists the states of one change; :class:`ClimbContext` holds what they
+share. Frames: world, z up, the ladder's rungs along y, the robot behind them (-x). Units: m,
+rad, N, s. Never imports mujoco: the states read the observation's sensors only.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from expert.constraints import CollisionConstraint
+from expert.controller import Controller
+from expert.fsm import DONE, State
+from expert.plan import Plan, PlannedContact, PlannedStance
+from expert.stance_contacts import qp_contact
+from expert.stance_problem import clearance_pairs
+from expert.stances import LimbContact, Stance, rung_index
+from expert.tasks import ComTask, FrameOrientationTask, FramePositionTask, PostureTask
+from models.errors import ControllerError
+from models.hrp2 import spec as hrp2_spec
+from models.ladder_spec import LadderSpec
+
+HANDS = {"right_hand": "right", "left_hand": "left"}
+FORCE_FIELDS = {"right_foot": ("wrench_right_ankle", "r_ankle_ft"),
+                "left_foot": ("wrench_left_ankle", "l_ankle_ft"),
+                "right_hand": ("wrench_right_wrist", "r_wrist_ft"),
+                "left_hand": ("wrench_left_wrist", "l_wrist_ft")}
+COLLISION_SECURITY_M = 0.005  # the planner keeps 0.01 m: half of it for the model's tracking
+COLLISION_INFLUENCE_M = 0.05
+AWAY_FROM_LADDER = np.array([-1.0, 0.0, 0.0])  # the robot climbs on the -x side of the rungs
+
+
+def smoothstep(fraction: float) -> float:
+    """0 -> 1 with zero slope at both ends (a set point ramp without jerks at its ends)."""
+    x = min(max(fraction, 0.0), 1.0)
+    return x * x * (3.0 - 2.0 * x)
+
+
+def interpolate_rotation(start: np.ndarray, end: np.ndarray, fraction: float) -> np.ndarray:
+    return start @ pin.exp3(fraction * pin.log3(start.T @ end))
+
+
+@dataclass
+class ClimbContext:
+    """What the climbing states share.
+
+    Attributes:
+        controller: the whole-body controller.
+        plan: the plan being carried out.
+        posture, com, waist: the core tasks (posture over the body joints, centre of mass,
+            waist orientation); states move their targets.
+        collision: robot-ladder collision avoidance, its pairs refreshed at each contact change.
+        limb_tasks: per free limb, its frame's position and orientation tasks.
+        time_s: the controller's clock [s] (ticks x the control period).
+    """
+
+    controller: Controller
+    plan: Plan
+    posture: PostureTask
+    com: ComTask
+    waist: FrameOrientationTask
+    collision: CollisionConstraint
+    limb_tasks: dict[str, tuple[FramePositionTask, FrameOrientationTask]] = field(
+        default_factory=dict)
+    time_s: float = 0.0
+    surfaces: dict[str, str] = field(default_factory=dict)  # the QP contacts' surfaces
+    exempt: list[LimbContact] = field(default_factory=list)  # limbs touching outside the QP
+
+    @classmethod
+    def on_planned_stance(cls, controller: Controller, plan: Plan, index: int,
+                          observation: np.ndarray) -> ClimbContext:
+        """Starts ``controller`` in stance ``index`` of ``plan`` (the robot is there): the
+        model placed on the stance's contacts, its clamps shut, the core tasks holding the
+        sensed posture, collision avoidance on."""
+        planned = plan.stances[index]
+        controller.reset_in_contacts(
+            observation, {c.frame: c.placement_world[:3, 3] for c in planned.contacts})
+        for contact in planned.contacts:
+            controller.add_contact(qp_contact(contact, plan.ladder))
+            if contact.limb in HANDS:
+                controller.set_gripper(HANDS[contact.limb], shut=True)
+        robot = controller.robot
+        context = cls(
+            controller, plan,
+            PostureTask(robot, controller.q.copy(), weight=1.0, stiffness=10.0),
+            ComTask(robot, robot.data.com[0].copy(), weight=100.0, stiffness=20.0),
+            FrameOrientationTask(robot, "waist", robot.data.oMf[robot.frame_id("waist")]
+                                 .rotation.copy(), weight=10.0, stiffness=20.0),
+            CollisionConstraint([], influence_m=COLLISION_INFLUENCE_M,
+                                security_m=COLLISION_SECURITY_M, ladder=plan.ladder))
+        controller.add_task("posture", context.posture)
+        controller.add_task("com", context.com)
+        controller.add_task("waist", context.waist)
+        controller.qp.constraints.append(context.collision)
+        context.surfaces = {c.limb: c.surface for c in planned.contacts}
+        context.refresh_collision_pairs()
+        return context
+
+    # -- the model and the sensors ------------------------------------------------------------
+    @property
+    def robot(self):
+        return self.controller.robot
+
+    def frame_placement(self, frame: str) -> pin.SE3:
+        return self.robot.data.oMf[self.robot.frame_id(frame)].copy()
+
+    def external_force(self, limb: str, sensed: dict) -> np.ndarray:
+        """(3,) the force the world exerts on ``limb`` [N], world axes: its wrist or ankle
+        sensor's reading (the reaction of the limb's side on the robot's) rotated by the
+        model's sensor frame, less the weight of the limb's part beyond the sensor."""
+        field_name, site = FORCE_FIELDS[limb]
+        rotation = self.robot.data.oMf[self.robot.frame_id(site)].rotation
+        measured = rotation @ sensed[field_name][:3]
+        return measured - self._beyond_sensor_weight(site)
+
+    def _beyond_sensor_weight(self, site: str) -> np.ndarray:
+        cache = self.__dict__.setdefault("_weights", {})
+        if site not in cache:
+            model = self.robot.model
+            data = model.createData()
+            pin.computeSubtreeMasses(model, data)
+            mass = data.mass[model.frames[model.getFrameId(site)].parentJoint]
+            cache[site] = mass * model.gravity.linear  # its weight, world axes
+        return cache[site]
+
+    def support(self) -> Stance:
+        """The stance of the QP's contacts now."""
+        return Stance(tuple(LimbContact(name, self.surfaces[name])
+                            for name in self.controller.qp.contacts))
+
+    def refresh_collision_pairs(self) -> None:
+        """Every robot geom against every ladder shape, but each contact's own geoms against
+        its surface (the QP's contacts and ``exempt``, as the planner's clearance pairs)."""
+        stance = self.support()
+        geometry = self.collision.geometry
+        pairs = clearance_pairs(geometry, stance)
+        exempt = {(g, e.surface) for e in self.exempt for g in _own_geoms(e)}
+        self.collision.pairs = [(p.robot_geom, p.other_geom) for p in pairs
+                                if (p.robot_geom, p.other_geom) not in exempt]
+
+    # -- limb tasks ---------------------------------------------------------------------------
+    def limb_task(self, limb: str, frame: str) -> tuple[FramePositionTask, FrameOrientationTask]:
+        """The free limb's frame tasks, made at the model's current placement if missing."""
+        if limb not in self.limb_tasks:
+            here = self.frame_placement(frame)
+            tasks = (FramePositionTask(self.robot, frame, here.translation, weight=50.0,
+                                       stiffness=30.0),
+                     FrameOrientationTask(self.robot, frame, here.rotation, weight=20.0,
+                                          stiffness=30.0))
+            self.controller.add_task(f"{limb}_position", tasks[0])
+            self.controller.add_task(f"{limb}_orientation", tasks[1])
+            self.limb_tasks[limb] = tasks
+        return self.limb_tasks[limb]
+
+    def drop_limb_tasks(self, limb: str) -> None:
+        if self.limb_tasks.pop(limb, None) is not None:
+            self.controller.remove_task(f"{limb}_position")
+            self.controller.remove_task(f"{limb}_orientation")
+
+
+def _own_geoms(contact: LimbContact) -> list[str]:
+    side = contact.limb[0]
+    if contact.is_foot:
+        return [f"{side}_sole"]
+    return [f"{side}_palm", f"{side}_clamp_wall_front", f"{side}_clamp_wall_back",
+            f"{side}_clamp_jaw"]
+
+
+def _posture_com_waist(context: ClimbContext, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    model = context.robot.model
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, q)
+    com = pin.centerOfMass(model, data, q).copy()
+    return com, data.oMf[context.robot.frame_id("waist")].rotation.copy()
+
+
+class TimedState(State):
+    """A state that counts its own time [s] (ticks x the control period)."""
+
+    def start(self, context: ClimbContext, sensed: dict) -> None:
+        self.elapsed_s = 0.0
+        self._output = DONE
+
+    def tick(self, context: ClimbContext) -> None:
+        self.elapsed_s += context.controller.dt
+
+    def output(self) -> str:
+        return self._output
+
+
+class ShiftPosture(TimedState):
+    """Moves the core tasks' targets to a planned posture (its joints, its CoM and its waist
+    orientation) along a smooth ramp of ``duration_s``, then settles ``settle_s``; the
+    contacts stay held."""
+
+    def __init__(self, q_target: np.ndarray, duration_s: float = 1.5, settle_s: float = 0.3,
+                 name: str = "shift_posture") -> None:
+        self.q_target = np.asarray(q_target, dtype=float)
+        self.duration_s, self.settle_s, self.name = duration_s, settle_s, name
+
+    def start(self, context: ClimbContext, sensed: dict) -> None:
+        super().start(context, sensed)
+        self.q_full = self.q_target.copy()  # the joints move, set_target takes a full q
+        self.joints = context.robot.body_joint_q
+        self.joints_start = context.posture.target.copy()
+        self.joints_end = self.q_target[self.joints]
+        self.com_start = context.com.target.copy()
+        self.waist_start = context.waist.target.copy()
+        self.com_end, self.waist_end = _posture_com_waist(context, self.q_target)
+
+    def run(self, context: ClimbContext, sensed: dict) -> bool:
+        self.tick(context)
+        a = smoothstep(self.elapsed_s / self.duration_s)
+        self.q_full[self.joints] = self.joints_start + a * (self.joints_end - self.joints_start)
+        context.posture.set_target(self.q_full)
+        context.com.set_target(self.com_start + a * (self.com_end - self.com_start))
+        context.waist.set_target(interpolate_rotation(self.waist_start, self.waist_end, a))
+        return self.elapsed_s >= self.duration_s + self.settle_s
+
+
+class Unload(TimedState):
+    """Takes ``limb``'s contact out of the QP and unloads it on the real robot: its frame is
+    held by stiff tasks whose position target yields along the measured external force
+    (target velocity = ``admittance`` x force), so the servos stop pressing the limb on its
+    surface and the other contacts take the load. Done when the force stays under
+    ``threshold_n`` for ``confirm_s``; "unload_timeout" after ``timeout_s``."""
+
+    def __init__(self, limb: str, threshold_n: float = 20.0, admittance_m_per_ns: float = 6e-4,
+                 confirm_s: float = 0.1, timeout_s: float = 4.0) -> None:
+        self.limb, self.threshold = limb, threshold_n
+        self.admittance, self.confirm_s, self.timeout_s = admittance_m_per_ns, confirm_s, timeout_s
+        self.name = f"unload_{limb}"
+
+    def start(self, context: ClimbContext, sensed: dict) -> None:
+        super().start(context, sensed)
+        contact = context.controller.qp.contacts[self.limb]
+        context.controller.remove_contact(self.limb)
+        context.exempt.append(LimbContact(self.limb, context.surfaces.pop(self.limb)))
+        context.refresh_collision_pairs()
+        position, orientation = context.limb_task(self.limb, contact.frame)
+        self.weights = (position.weight, orientation.weight, position.stiffness,
+                        orientation.stiffness, context.com.weight)
+        position.weight, orientation.weight = 1000.0, 100.0
+        position.stiffness = orientation.stiffness = 100.0
+        position.damping = orientation.damping = 20.0
+        context.com.weight = 1.0  # the body follows the limb's yielding
+        self.below_s = 0.0
+        self.peak_n = 0.0
+
+    def run(self, context: ClimbContext, sensed: dict) -> bool:
+        self.tick(context)
+        position, _ = context.limb_tasks[self.limb]
+        force = context.external_force(self.limb, sensed)
+        magnitude = float(np.linalg.norm(force))
+        self.peak_n = max(self.peak_n, magnitude)
+        position.set_target(position.target + self.admittance * force * context.controller.dt)
+        context.com.set_target(context.robot.data.com[0].copy())
+        self.below_s = self.below_s + context.controller.dt if magnitude < self.threshold else 0.0
+        if self.below_s >= self.confirm_s:
+            return True
+        if self.elapsed_s >= self.timeout_s:
+            self._output = f"unload_timeout: {self.limb} still carries {magnitude:.0f} N"
+            return True
+        return False
+
+    def teardown(self, context: ClimbContext) -> None:
+        position, orientation = context.limb_tasks[self.limb]
+        (position.weight, orientation.weight, position.stiffness, orientation.stiffness,
+         context.com.weight) = self.weights
+        position.damping = 2.0 * np.sqrt(position.stiffness)
+        orientation.damping = 2.0 * np.sqrt(orientation.stiffness)
+        context.com.set_target(context.robot.data.com[0].copy())
+
+
+class OpenClamp(TimedState):
+    """Opens ``limb``'s clamp; done when its jaw has opened to ``open_fraction`` of the way
+    from where it was to fully open, or after ``timeout_s`` ("clamp_stuck")."""
+
+    def __init__(self, limb: str, open_fraction: float = 0.8, timeout_s: float = 1.0) -> None:
+        self.limb, self.open_fraction, self.timeout_s = limb, open_fraction, timeout_s
+        self.name = f"open_{limb}"
+
+    def _jaw(self, context: ClimbContext, sensed: dict) -> float:
+        index = {"right": 0, "left": 1}[HANDS[self.limb]]
+        return float(sensed["joint_position"][context.robot.gripper_servos[index]])
+
+    def start(self, context: ClimbContext, sensed: dict) -> None:
+        super().start(context, sensed)
+        self.shut_rad = self._jaw(context, sensed)
+        context.controller.set_gripper(HANDS[self.limb], shut=False)
+        index = {"right": 0, "left": 1}[HANDS[self.limb]]
+        self.open_rad = float(context.controller.jaw_targets[index])
+
+    def run(self, context: ClimbContext, sensed: dict) -> bool:
+        self.tick(context)
+        travelled = (self._jaw(context, sensed) - self.shut_rad) / (self.open_rad - self.shut_rad)
+        if travelled >= self.open_fraction:
+            return True
+        if self.elapsed_s >= self.timeout_s:
+            self._output = f"clamp_stuck: {self.limb} opened {travelled:.0%}"
+            return True
+        return False
+
+
+FOOT_LIFT_M = 0.04  # a sole leaves its surface, and crosses over a rung, this high above it
+FOOT_CLEARANCE_M = 0.03  # a sole's front passes this far behind a rung's back face
+HAND_BACK_OFF_M = 0.12  # a clamp leaves, and approaches, its bar from this far behind it
+
+
+def approach_offset(limb: str) -> np.ndarray:
+    """(3,) [m] from a contact's placement to where its approach starts: above a rung for a
+    sole; behind it, away from the ladder, for a clamp."""
+    if limb.endswith("foot"):
+        return np.array([0.0, 0.0, FOOT_LIFT_M])
+    return HAND_BACK_OFF_M * AWAY_FROM_LADDER
+
+
+def sole_clear_x(ladder: LadderSpec, surface: str) -> float:
+    """The largest world x [m] of a sole's site with the sole's front behind rung
+    ``surface``'s back face by FOOT_CLEARANCE_M (inf for a surface that is no rung)."""
+    rung = rung_index(surface)
+    if rung is None:
+        return np.inf
+    back_face = ladder.rung_center(rung)[0] - ladder.rung_step_depth / 2
+    return back_face - FOOT_CLEARANCE_M - hrp2_spec.SOLE_FRONT_M
+
+
+def foot_waypoints(ladder: LadderSpec, here: np.ndarray, source: str, target: PlannedContact
+                   ) -> list[np.ndarray]:
+    """A sole's path from ``here`` (its site, on ``source``) to above ``target``: lifted and
+    drawn back until its front clears the source rung, raised behind the target rung to
+    FOOT_LIFT_M above the target, then carried forward over the rung."""
+    end = target.placement_world[:3, 3] + approach_offset(target.limb)
+    clear_x = min(here[0], sole_clear_x(ladder, source), sole_clear_x(ladder, target.surface))
+    lifted = np.array([clear_x, here[1], here[2] + FOOT_LIFT_M])
+    behind = np.array([clear_x, end[1], max(end[2], lifted[2])])
+    return [here, lifted, behind, end]
+
+
+class Transfer(TimedState):
+    """Moves the free ``limb`` from where it is to the start of its approach to ``target``
+    (the planned contact): away from its surface, then across, clear of the ladder (lifted
+    and behind for a sole), while the core tasks ramp to ``q_body`` (the next transition
+    posture). Done when the last waypoint is reached within ``reach_m``;
+    "transfer_blocked" after ``timeout_s`` beyond the path's time."""
+
+    def __init__(self, limb: str, source: str | None, target: PlannedContact,
+                 q_body: np.ndarray, segment_s: float = 1.0, reach_m: float = 0.015,
+                 timeout_s: float = 2.0) -> None:
+        self.limb, self.target, self.q_body = limb, target, np.asarray(q_body, dtype=float)
+        self.source = source or ""
+        self.segment_s, self.reach_m, self.timeout_s = segment_s, reach_m, timeout_s
+        self.name = f"transfer_{limb}"
+
+    def start(self, context: ClimbContext, sensed: dict) -> None:
+        super().start(context, sensed)
+        frame = self.target.frame
+        position, orientation = context.limb_task(self.limb, frame)
+        here = context.frame_placement(frame)
+        end = self.target.placement_world[:3, 3] + approach_offset(self.limb)
+        if self.limb.endswith("foot"):
+            self.waypoints = foot_waypoints(context.plan.ladder, here.translation,
+                                            self.source, self.target)
+        else:
+            back = HAND_BACK_OFF_M * AWAY_FROM_LADDER
+            self.waypoints = [here.translation, here.translation + back, end]
+        self.rotation_start, self.rotation_end = here.rotation, self.target.placement_world[:3, :3]
+        self.body = ShiftPosture(self.q_body, duration_s=self.segment_s *
+                                 (len(self.waypoints) - 1), settle_s=0.0)
+        self.body.start(context, sensed)
+        self.position = position
+        self.orientation = orientation
+
+    def run(self, context: ClimbContext, sensed: dict) -> bool:
+        self.tick(context)
+        self.body.run(context, sensed)
+        segments = len(self.waypoints) - 1
+        progress = min(self.elapsed_s / self.segment_s, segments)
+        k = min(int(progress), segments - 1)
+        a = smoothstep(progress - k)
+        self.position.set_target(self.waypoints[k] + a * (self.waypoints[k + 1]
+                                                          - self.waypoints[k]))
+        self.orientation.set_target(interpolate_rotation(
+            self.rotation_start, self.rotation_end, smoothstep(progress / segments)))
+        if progress >= segments:
+            error = np.linalg.norm(self.waypoints[-1] - context.frame_placement(
+                self.target.frame).translation)
+            if error <= self.reach_m:
+                return True
+            if self.elapsed_s >= self.segment_s * segments + self.timeout_s:
+                self._output = f"transfer_blocked: {self.limb} {error * 1e3:.0f} mm short"
+                return True
+        return False
+
+
+class Approach(TimedState):
+    """Moves ``limb`` from its approach start towards the planned contact at ``speed_m_s``
+    (its own surface exempt from collision avoidance), up to ``overshoot_m`` beyond it, until
+    the measured external force exceeds ``threshold_n`` (a sole pressed on its rung, the bar
+    on the open clamp's palm): done. "no_contact" when the overshoot is reached first."""
+
+    def __init__(self, limb: str, target: PlannedContact, speed_m_s: float = 0.05,
+                 threshold_n: float = 30.0, overshoot_m: float = 0.02) -> None:
+        self.limb, self.target = limb, target
+        self.speed, self.threshold, self.overshoot = speed_m_s, threshold_n, overshoot_m
+        self.name = f"approach_{limb}"
+
+    def start(self, context: ClimbContext, sensed: dict) -> None:
+        super().start(context, sensed)
+        self.position, _ = context.limb_task(self.limb, self.target.frame)
+        self.begin = self.position.target.copy()
+        goal = self.target.placement_world[:3, 3]
+        direction = goal - self.begin
+        self.length = float(np.linalg.norm(direction))
+        self.direction = direction / max(self.length, 1e-9)
+        context.exempt.append(LimbContact(self.limb, self.target.surface))
+        context.refresh_collision_pairs()
+
+    def run(self, context: ClimbContext, sensed: dict) -> bool:
+        self.tick(context)
+        travelled = min(self.speed * self.elapsed_s, self.length + self.overshoot)
+        self.position.set_target(self.begin + travelled * self.direction)
+        force = context.external_force(self.limb, sensed)
+        if float(np.linalg.norm(force)) >= self.threshold:
+            return True
+        if travelled >= self.length + self.overshoot:
+            self._output = (f"no_contact: {self.limb} {self.overshoot * 1e3:.0f} mm past "
+                            f"{self.target.surface} without {self.threshold:.0f} N")
+            return True
+        return False
+
+
+class ShutClamp(TimedState):
+    """Shuts ``limb``'s clamp and waits ``wait_s`` for the jaw to close."""
+
+    def __init__(self, limb: str, wait_s: float = 0.4) -> None:
+        self.limb, self.wait_s = limb, wait_s
+        self.name = f"shut_{limb}"
+
+    def start(self, context: ClimbContext, sensed: dict) -> None:
+        super().start(context, sensed)
+        context.controller.set_gripper(HANDS[self.limb], shut=True)
+
+    def run(self, context: ClimbContext, sensed: dict) -> bool:
+        self.tick(context)
+        return self.elapsed_s >= self.wait_s
+
+
+class AddContact(State):
+    """Puts the planned contact in the QP where the model's frame is (the no-motion
+    constraint holds it there) and drops the limb's own tasks."""
+
+    def __init__(self, target: PlannedContact) -> None:
+        self.target = target
+        self.name = f"add_{target.limb}"
+
+    def run(self, context: ClimbContext, sensed: dict) -> bool:
+        limb = self.target.limb
+        context.drop_limb_tasks(limb)
+        context.controller.add_contact(qp_contact(self.target, context.plan.ladder))
+        context.surfaces[limb] = self.target.surface
+        context.exempt = [e for e in context.exempt if e.limb != limb]
+        context.refresh_collision_pairs()
+        return True
+
+
+class SafeHold(State):
+    """Holds the remaining contacts and the current posture for good: where the robot stops
+    when a primitive fails (``reason``)."""
+
+    def __init__(self, reason: str) -> None:
+        self.reason = reason
+        self.name = "safe_hold"
+
+    def start(self, context: ClimbContext, sensed: dict) -> None:
+        robot = context.robot
+        context.posture.set_target(context.controller.q.copy())
+        context.com.set_target(robot.data.com[0].copy())
+        for position, orientation in context.limb_tasks.values():
+            here = context.frame_placement(position.frame)
+            position.set_target(here.translation)
+            orientation.set_target(here.rotation)
+
+    def run(self, context: ClimbContext, sensed: dict) -> bool:
+        return False
+
+    def output(self) -> str:
+        return self.reason
+
+
+def change_states(plan: Plan, index: int) -> list[State]:
+    """The states of the change from stance ``index - 1`` to stance ``index`` of ``plan``."""
+    if not 1 <= index < len(plan.stances):
+        raise ControllerError(f"change into stance {index}: the plan has stances 0 to "
+                              f"{len(plan.stances) - 1}")
+    before, after = plan.stances[index - 1], plan.stances[index]
+    change = before.stance.change_to(after.stance)
+    transition: PlannedStance | None = after.transition
+    if transition is None:
+        raise ControllerError(f"stance {index} of the plan has no transition posture "
+                              "(plan it again with this version)")
+    limb = change.contact.limb
+    if change.kind == "remove":
+        states: list[State] = [ShiftPosture(transition.q, name=f"shift_to_lift_{limb}"),
+                               Unload(limb)]
+        if limb in HANDS:
+            states.append(OpenClamp(limb))
+        return states
+    target = after.contact(limb)
+    source = next((plan.stances[i].stance.surface(limb) for i in range(index - 1, -1, -1)
+                   if plan.stances[i].stance.surface(limb)), None)
+    states = [Transfer(limb, source, target, transition.q), Approach(limb, target)]
+    if limb in HANDS:
+        states.append(ShutClamp(limb))
+    states += [AddContact(target), ShiftPosture(after.q, name=f"shift_onto_{limb}")]
+    return states
