@@ -9,8 +9,9 @@ posture (``PlannedStance.transition``: both stances' contacts placed, the change
   yields to it); :class:`OpenClamp` for a hand. The limb is then free, held by its own tasks.
 * an addition: :class:`Transfer` the free limb clear of the ladder to above or behind its
   target while the body goes to the next transition posture; :class:`Approach` slowly until
-  its force sensor confirms the contact; :class:`ShutClamp` for a hand; :class:`AddContact`;
-  :class:`ShiftPosture` to the new stance's posture.
+  its force sensor confirms the contact; :class:`ShutClamp` for a hand; :class:`Load` it with
+  its planned force (the same admittance); :class:`AddContact`; :class:`ShiftPosture` to the
+  new stance's posture.
 
 :func:`change_states` lists the states of one change; :class:`ClimbContext` holds what they
 share. Frames: world, z up, the ladder's rungs along y, the robot behind them (-x). Units: m,
@@ -43,7 +44,8 @@ FORCE_FIELDS = {"right_foot": ("wrench_right_ankle", "r_ankle_ft"),
                 "left_hand": ("wrench_left_wrist", "l_wrist_ft")}
 COLLISION_SECURITY_M = 0.005  # the planner keeps 0.01 m: half of it for the model's tracking
 COLLISION_INFLUENCE_M = 0.05
-AWAY_FROM_LADDER = np.array([-1.0, 0.0, 0.0])  # the robot climbs on the -x side of the rungs
+COMPENSATION_GAIN = 3.0  # K_i / K_p of the compensated CoM and waist tasks [1/s]
+COMPENSATION_MAX_OFFSET = 0.05  # [m, rad]
 
 
 def smoothstep(fraction: float) -> float:
@@ -107,6 +109,10 @@ class ClimbContext:
         controller.add_task("posture", context.posture)
         controller.add_task("com", context.com)
         controller.add_task("waist", context.waist)
+        # Ankle compliance compensation (paper III-B) of the CoM and the waist attitude.
+        controller.compensation.max_offset = COMPENSATION_MAX_OFFSET
+        controller.compensation.estimator.estimate_yaw = False
+        controller.compensation.compensate("waist", COMPENSATION_GAIN)
         controller.qp.constraints.append(context.collision)
         context.surfaces = {c.limb: c.surface for c in planned.contacts}
         context.refresh_collision_pairs()
@@ -234,58 +240,83 @@ class ShiftPosture(TimedState):
         return self.elapsed_s >= self.duration_s + self.settle_s
 
 
-class Unload(TimedState):
-    """Takes ``limb``'s contact out of the QP and unloads it on the real robot: its frame is
-    held by stiff tasks whose position target yields along the measured external force
-    (target velocity = ``admittance`` x force), so the servos stop pressing the limb on its
-    surface and the other contacts take the load. Done when the force stays under
-    ``threshold_n`` for ``confirm_s``; "unload_timeout" after ``timeout_s``."""
+class ForceAdmittance(TimedState):
+    """Brings the real force the world exerts on a free ``limb`` to ``target_force_n``
+    (world axes): the limb's frame is held by stiff tasks whose position target moves at
+    ``admittance`` x (measured - target force). The QP's contact forces are the rigid
+    model's and the servos are position-controlled, so the real load on a contact is set by
+    the strain the model lacks (the bushes, servo sag, clamp gaps), not by the QP: this is
+    how a load leaves a limb before it is lifted, or reaches it after it touches down.
+    Done when the error stays under ``tolerance_n`` for ``confirm_s``; "<name>_timeout" after
+    ``timeout_s``."""
 
-    def __init__(self, limb: str, threshold_n: float = 20.0, admittance_m_per_ns: float = 6e-4,
-                 confirm_s: float = 0.1, timeout_s: float = 4.0) -> None:
-        self.limb, self.threshold = limb, threshold_n
-        self.admittance, self.confirm_s, self.timeout_s = admittance_m_per_ns, confirm_s, timeout_s
-        self.name = f"unload_{limb}"
+    def __init__(self, limb: str, target_force_n, name: str, tolerance_n: float = 20.0,
+                 admittance_m_per_ns: float = 6e-4, confirm_s: float = 0.1,
+                 timeout_s: float = 4.0) -> None:
+        self.limb, self.target_force = limb, np.asarray(target_force_n, dtype=float)
+        self.tolerance, self.admittance = tolerance_n, admittance_m_per_ns
+        self.confirm_s, self.timeout_s, self.name = confirm_s, timeout_s, name
 
     def start(self, context: ClimbContext, sensed: dict) -> None:
         super().start(context, sensed)
-        contact = context.controller.qp.contacts[self.limb]
-        context.controller.remove_contact(self.limb)
-        context.exempt.append(LimbContact(self.limb, context.surfaces.pop(self.limb)))
-        context.refresh_collision_pairs()
-        position, orientation = context.limb_task(self.limb, contact.frame)
-        self.weights = (position.weight, orientation.weight, position.stiffness,
-                        orientation.stiffness, context.com.weight)
+        position, orientation = context.limb_tasks[self.limb]
+        self.gains = (position.weight, orientation.weight, position.stiffness,
+                      orientation.stiffness)
         position.weight, orientation.weight = 1000.0, 100.0
         position.stiffness = orientation.stiffness = 100.0
         position.damping = orientation.damping = 20.0
-        context.com.weight = 1.0  # the body follows the limb's yielding
-        self.below_s = 0.0
-        self.peak_n = 0.0
+        self.within_s = 0.0
 
     def run(self, context: ClimbContext, sensed: dict) -> bool:
         self.tick(context)
         position, _ = context.limb_tasks[self.limb]
-        force = context.external_force(self.limb, sensed)
-        magnitude = float(np.linalg.norm(force))
-        self.peak_n = max(self.peak_n, magnitude)
-        position.set_target(position.target + self.admittance * force * context.controller.dt)
-        context.com.set_target(context.robot.data.com[0].copy())
-        self.below_s = self.below_s + context.controller.dt if magnitude < self.threshold else 0.0
-        if self.below_s >= self.confirm_s:
+        error = context.external_force(self.limb, sensed) - self.target_force
+        position.set_target(position.target + self.admittance * error * context.controller.dt)
+        if float(np.linalg.norm(error)) < self.tolerance:
+            self.within_s += context.controller.dt
+        else:
+            self.within_s = 0.0
+        if self.within_s >= self.confirm_s:
             return True
         if self.elapsed_s >= self.timeout_s:
-            self._output = f"unload_timeout: {self.limb} still carries {magnitude:.0f} N"
+            self._output = (f"{self.name}_timeout: {self.limb} force off its target by "
+                            f"{np.linalg.norm(error):.0f} N")
             return True
         return False
 
     def teardown(self, context: ClimbContext) -> None:
         position, orientation = context.limb_tasks[self.limb]
-        (position.weight, orientation.weight, position.stiffness, orientation.stiffness,
-         context.com.weight) = self.weights
+        position.weight, orientation.weight, position.stiffness, orientation.stiffness = (
+            self.gains)
         position.damping = 2.0 * np.sqrt(position.stiffness)
         orientation.damping = 2.0 * np.sqrt(orientation.stiffness)
-        context.com.set_target(context.robot.data.com[0].copy())
+
+
+class Unload(ForceAdmittance):
+    """Takes ``limb``'s contact out of the QP and unloads it on the real robot
+    (:class:`ForceAdmittance` to zero force), the core tasks holding the body."""
+
+    def __init__(self, limb: str, threshold_n: float = 20.0, **kwargs) -> None:
+        super().__init__(limb, np.zeros(3), f"unload_{limb}", tolerance_n=threshold_n,
+                         **kwargs)
+
+    def start(self, context: ClimbContext, sensed: dict) -> None:
+        contact = context.controller.qp.contacts[self.limb]
+        context.controller.remove_contact(self.limb)
+        context.exempt.append(LimbContact(self.limb, context.surfaces.pop(self.limb)))
+        context.refresh_collision_pairs()
+        context.limb_task(self.limb, contact.frame)
+        super().start(context, sensed)
+
+
+class Load(ForceAdmittance):
+    """Loads a limb that has touched down with the force its planned contact carries in the
+    stance it joins (``target``'s forces), before the contact enters the QP: else the real
+    robot keeps its weight where it was."""
+
+    def __init__(self, target: PlannedContact, **kwargs) -> None:
+        super().__init__(target.limb, target.forces_world.sum(axis=0), f"load_{target.limb}",
+                         **kwargs)
 
 
 class OpenClamp(TimedState):
@@ -323,12 +354,13 @@ FOOT_CLEARANCE_M = 0.03  # a sole's front passes this far behind a rung's back f
 HAND_BACK_OFF_M = 0.12  # a clamp leaves, and approaches, its bar from this far behind it
 
 
-def approach_offset(limb: str) -> np.ndarray:
-    """(3,) [m] from a contact's placement to where its approach starts: above a rung for a
-    sole; behind it, away from the ladder, for a clamp."""
+def approach_offset(limb: str, placement_world: np.ndarray) -> np.ndarray:
+    """(3,) [m] from a contact's placement (4x4, world) to where its approach starts: above a
+    rung for a sole; out of the clamp's mouth for a clamp (along the clamp frame's +z, from
+    the palm towards the open jaw: the way the bar leaves the open clamp)."""
     if limb.endswith("foot"):
         return np.array([0.0, 0.0, FOOT_LIFT_M])
-    return HAND_BACK_OFF_M * AWAY_FROM_LADDER
+    return HAND_BACK_OFF_M * placement_world[:3, 2]
 
 
 def sole_clear_x(ladder: LadderSpec, surface: str) -> float:
@@ -346,7 +378,7 @@ def foot_waypoints(ladder: LadderSpec, here: np.ndarray, source: str, target: Pl
     """A sole's path from ``here`` (its site, on ``source``) to above ``target``: lifted and
     drawn back until its front clears the source rung, raised behind the target rung to
     FOOT_LIFT_M above the target, then carried forward over the rung."""
-    end = target.placement_world[:3, 3] + approach_offset(target.limb)
+    end = target.placement_world[:3, 3] + approach_offset(target.limb, target.placement_world)
     clear_x = min(here[0], sole_clear_x(ladder, source), sole_clear_x(ladder, target.surface))
     lifted = np.array([clear_x, here[1], here[2] + FOOT_LIFT_M])
     behind = np.array([clear_x, end[1], max(end[2], lifted[2])])
@@ -373,13 +405,14 @@ class Transfer(TimedState):
         frame = self.target.frame
         position, orientation = context.limb_task(self.limb, frame)
         here = context.frame_placement(frame)
-        end = self.target.placement_world[:3, 3] + approach_offset(self.limb)
+        placement = self.target.placement_world
         if self.limb.endswith("foot"):
             self.waypoints = foot_waypoints(context.plan.ladder, here.translation,
                                             self.source, self.target)
         else:
-            back = HAND_BACK_OFF_M * AWAY_FROM_LADDER
-            self.waypoints = [here.translation, here.translation + back, end]
+            out = here.translation + approach_offset(self.limb, here.homogeneous)
+            self.waypoints = [here.translation, out,
+                              placement[:3, 3] + approach_offset(self.limb, placement)]
         self.rotation_start, self.rotation_end = here.rotation, self.target.placement_world[:3, :3]
         self.body = ShiftPosture(self.q_body, duration_s=self.segment_s *
                                  (len(self.waypoints) - 1), settle_s=0.0)
@@ -528,5 +561,6 @@ def change_states(plan: Plan, index: int) -> list[State]:
     states = [Transfer(limb, source, target, transition.q), Approach(limb, target)]
     if limb in HANDS:
         states.append(ShutClamp(limb))
-    states += [AddContact(target), ShiftPosture(after.q, name=f"shift_onto_{limb}")]
+    states += [Load(target), AddContact(target),
+               ShiftPosture(after.q, name=f"shift_onto_{limb}")]
     return states

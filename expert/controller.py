@@ -178,8 +178,10 @@ class Controller:
                 constraint.geometry.set_jaw_angles(jaws)
         for force_control in self.force_controls:
             force_control.update(sensed)
-        soles = [c.frame for c in self.qp.contacts.values() if c.kind.startswith("sole")]
-        self.compensation.update(self.qp.tasks, sensed["imu_orientation"], soles, self.dt)
+        # The estimate turns the model about its supports: the soles, and on the ladder the
+        # clamps too (a body hanging from its hands turns about them as much as about a foot).
+        pivots = [c.frame for c in self.qp.contacts.values()]
+        self.compensation.update(self.qp.tasks, sensed["imu_orientation"], pivots, self.dt)
         solution = self.qp.solve()
         elapsed = time.perf_counter() - start
         if solution.status is QPStatus.SOLVED:
