@@ -28,6 +28,7 @@ import pinocchio as pin
 from expert.constraints import CollisionConstraint
 from expert.controller import Controller
 from expert.fsm import DONE, State
+from expert.gripper_force_control import GripperForceControl
 from expert.plan import Plan, PlannedContact, PlannedStance
 from expert.stance_contacts import qp_contact
 from expert.stance_problem import clearance_pairs
@@ -44,6 +45,9 @@ FORCE_FIELDS = {"right_foot": ("wrench_right_ankle", "r_ankle_ft"),
                 "left_hand": ("wrench_left_wrist", "l_wrist_ft")}
 COLLISION_SECURITY_M = 0.005  # the planner keeps 0.01 m: half of it for the model's tracking
 COLLISION_INFLUENCE_M = 0.05
+FEET_FEEDBACK_GAIN = 1e-4  # [m/(N s)]: 100 N off the plan moves the CoM 1 cm/s
+FEET_FEEDBACK_MAX_M = 0.05
+SOLE_FRAMES = {"right_foot": "r_sole", "left_foot": "l_sole"}
 COMPENSATION_GAIN = 3.0  # K_i / K_p of the compensated CoM and waist tasks [1/s]
 COMPENSATION_MAX_OFFSET = 0.05  # [m, rad]
 
@@ -82,6 +86,9 @@ class ClimbContext:
         default_factory=dict)
     time_s: float = 0.0
     surfaces: dict[str, str] = field(default_factory=dict)  # the QP contacts' surfaces
+    # Per contact, the force [N, world] the plan expects it to carry now.
+    planned_forces: dict[str, np.ndarray] = field(default_factory=dict)
+    feet_feedback_gain: float = FEET_FEEDBACK_GAIN
     exempt: list[LimbContact] = field(default_factory=list)  # limbs touching outside the QP
 
     @classmethod
@@ -95,8 +102,6 @@ class ClimbContext:
             observation, {c.frame: c.placement_world[:3, 3] for c in planned.contacts})
         for contact in planned.contacts:
             controller.add_contact(qp_contact(contact, plan.ladder))
-            if contact.limb in HANDS:
-                controller.set_gripper(HANDS[contact.limb], shut=True)
         robot = controller.robot
         context = cls(
             controller, plan,
@@ -114,7 +119,11 @@ class ClimbContext:
         controller.compensation.estimator.estimate_yaw = False
         controller.compensation.compensate("waist", COMPENSATION_GAIN)
         controller.qp.constraints.append(context.collision)
+        for contact in planned.contacts:
+            if contact.limb in HANDS:
+                context.grip(contact.limb)
         context.surfaces = {c.limb: c.surface for c in planned.contacts}
+        context.planned_forces = {c.limb: c.forces_world.sum(axis=0) for c in planned.contacts}
         context.refresh_collision_pairs()
         return context
 
@@ -159,6 +168,40 @@ class ClimbContext:
         exempt = {(g, e.surface) for e in self.exempt for g in _own_geoms(e)}
         self.collision.pairs = [(p.robot_geom, p.other_geom) for p in pairs
                                 if (p.robot_geom, p.other_geom) not in exempt]
+
+    def grip(self, hand: str) -> None:
+        """Shuts the clamp of ``hand`` (a limb name) on its bar, under gripper force control
+        (paper III-C: the loose clamp's bar is pressed back into it when its force drops)."""
+        self.controller.set_gripper(HANDS[hand], shut=True)
+        control = GripperForceControl(self.controller, hand, HANDS[hand])
+        self.controller.force_controls.append(control)
+
+    def release_grip(self, hand: str) -> None:
+        """Ends the force control of ``hand``'s clamp (before its contact leaves the QP)."""
+        for control in [c for c in self.controller.force_controls
+                        if c.contact.name == hand]:
+            control.release()
+            self.controller.force_controls.remove(control)
+
+    def feet_force_feedback(self, sensed: dict) -> None:
+        """Shifts the CoM task's set point towards the soles in the QP that carry less
+        vertical load than the plan expects (and away from those carrying more), at
+        ``feet_feedback_gain`` [m/(N s)] per N of error, within FEET_FEEDBACK_MAX_M: how the
+        real load spreads over the contacts is the compliance's, which the rigid model lacks
+        (a body hanging from one hand leans onto the foot on that side)."""
+        if not self.feet_feedback_gain:
+            return
+        com = self.robot.data.com[0]
+        rate = np.zeros(3)
+        for limb, force in self.planned_forces.items():
+            if not limb.endswith("foot") or limb not in self.controller.qp.contacts:
+                continue
+            deficit = force[2] - self.external_force(limb, sensed)[2]
+            towards = self.frame_placement(SOLE_FRAMES[limb]).translation - com
+            towards[2] = 0.0
+            rate += deficit * towards / max(float(np.linalg.norm(towards)), 1e-3)
+        offset = self.com.error_offset + self.feet_feedback_gain * rate * self.controller.dt
+        self.com.error_offset = np.clip(offset, -FEET_FEEDBACK_MAX_M, FEET_FEEDBACK_MAX_M)
 
     # -- limb tasks ---------------------------------------------------------------------------
     def limb_task(self, limb: str, frame: str) -> tuple[FramePositionTask, FrameOrientationTask]:
@@ -213,15 +256,19 @@ class TimedState(State):
 class ShiftPosture(TimedState):
     """Moves the core tasks' targets to a planned posture (its joints, its CoM and its waist
     orientation) along a smooth ramp of ``duration_s``, then settles ``settle_s``; the
-    contacts stay held."""
+    contacts stay held. The soles' planned forces ramp along (the targets of the
+    feet's force feedback, :meth:`ClimbContext.feet_force_feedback`)."""
 
-    def __init__(self, q_target: np.ndarray, duration_s: float = 1.5, settle_s: float = 0.3,
+    def __init__(self, posture: PlannedStance, duration_s: float = 1.5, settle_s: float = 0.3,
                  name: str = "shift_posture") -> None:
-        self.q_target = np.asarray(q_target, dtype=float)
+        self.posture = posture
+        self.q_target = np.asarray(posture.q, dtype=float)
         self.duration_s, self.settle_s, self.name = duration_s, settle_s, name
 
     def start(self, context: ClimbContext, sensed: dict) -> None:
         super().start(context, sensed)
+        self.forces_start = dict(context.planned_forces)
+        self.forces_end = {c.limb: c.forces_world.sum(axis=0) for c in self.posture.contacts}
         self.q_full = self.q_target.copy()  # the joints move, set_target takes a full q
         self.joints = context.robot.body_joint_q
         self.joints_start = context.posture.target.copy()
@@ -237,6 +284,9 @@ class ShiftPosture(TimedState):
         context.posture.set_target(self.q_full)
         context.com.set_target(self.com_start + a * (self.com_end - self.com_start))
         context.waist.set_target(interpolate_rotation(self.waist_start, self.waist_end, a))
+        context.planned_forces = {
+            limb: (1.0 - a) * self.forces_start.get(limb, force) + a * force
+            for limb, force in self.forces_end.items()}
         return self.elapsed_s >= self.duration_s + self.settle_s
 
 
@@ -302,6 +352,7 @@ class Unload(ForceAdmittance):
 
     def start(self, context: ClimbContext, sensed: dict) -> None:
         contact = context.controller.qp.contacts[self.limb]
+        context.release_grip(self.limb)
         context.controller.remove_contact(self.limb)
         context.exempt.append(LimbContact(self.limb, context.surfaces.pop(self.limb)))
         context.refresh_collision_pairs()
@@ -388,14 +439,14 @@ def foot_waypoints(ladder: LadderSpec, here: np.ndarray, source: str, target: Pl
 class Transfer(TimedState):
     """Moves the free ``limb`` from where it is to the start of its approach to ``target``
     (the planned contact): away from its surface, then across, clear of the ladder (lifted
-    and behind for a sole), while the core tasks ramp to ``q_body`` (the next transition
+    and behind for a sole), while the core tasks ramp to ``body`` (the next transition
     posture). Done when the last waypoint is reached within ``reach_m``;
     "transfer_blocked" after ``timeout_s`` beyond the path's time."""
 
     def __init__(self, limb: str, source: str | None, target: PlannedContact,
-                 q_body: np.ndarray, segment_s: float = 1.0, reach_m: float = 0.015,
+                 body: PlannedStance, segment_s: float = 1.0, reach_m: float = 0.015,
                  timeout_s: float = 2.0) -> None:
-        self.limb, self.target, self.q_body = limb, target, np.asarray(q_body, dtype=float)
+        self.limb, self.target, self.body_posture = limb, target, body
         self.source = source or ""
         self.segment_s, self.reach_m, self.timeout_s = segment_s, reach_m, timeout_s
         self.name = f"transfer_{limb}"
@@ -414,7 +465,7 @@ class Transfer(TimedState):
             self.waypoints = [here.translation, out,
                               placement[:3, 3] + approach_offset(self.limb, placement)]
         self.rotation_start, self.rotation_end = here.rotation, self.target.placement_world[:3, :3]
-        self.body = ShiftPosture(self.q_body, duration_s=self.segment_s *
+        self.body = ShiftPosture(self.body_posture, duration_s=self.segment_s *
                                  (len(self.waypoints) - 1), settle_s=0.0)
         self.body.start(context, sensed)
         self.position = position
@@ -507,6 +558,8 @@ class AddContact(State):
         limb = self.target.limb
         context.drop_limb_tasks(limb)
         context.controller.add_contact(qp_contact(self.target, context.plan.ladder))
+        if limb in HANDS:
+            context.grip(limb)
         context.surfaces[limb] = self.target.surface
         context.exempt = [e for e in context.exempt if e.limb != limb]
         context.refresh_collision_pairs()
@@ -550,7 +603,7 @@ def change_states(plan: Plan, index: int) -> list[State]:
                               "(plan it again with this version)")
     limb = change.contact.limb
     if change.kind == "remove":
-        states: list[State] = [ShiftPosture(transition.q, name=f"shift_to_lift_{limb}"),
+        states: list[State] = [ShiftPosture(transition, name=f"shift_to_lift_{limb}"),
                                Unload(limb)]
         if limb in HANDS:
             states.append(OpenClamp(limb))
@@ -558,9 +611,9 @@ def change_states(plan: Plan, index: int) -> list[State]:
     target = after.contact(limb)
     source = next((plan.stances[i].stance.surface(limb) for i in range(index - 1, -1, -1)
                    if plan.stances[i].stance.surface(limb)), None)
-    states = [Transfer(limb, source, target, transition.q), Approach(limb, target)]
+    states = [Transfer(limb, source, target, transition), Approach(limb, target)]
     if limb in HANDS:
         states.append(ShutClamp(limb))
     states += [Load(target), AddContact(target),
-               ShiftPosture(after.q, name=f"shift_onto_{limb}")]
+               ShiftPosture(after, name=f"shift_onto_{limb}")]
     return states

@@ -80,3 +80,11 @@ class GripperForceControl:
         if self.active:
             displacement = min(self.gain * (self.threshold - force), self.max_displacement)
             self._task.set_target(self._start + max(displacement, 0.0) * self._direction)
+
+    def release(self) -> None:
+        """Stops the force control (the clamp is about to leave its bar): its task is removed
+        and the contact's insertion axis held again."""
+        if self.active:
+            self.controller.remove_task(self.task_name)
+            self.contact.free_axes = ()
+            self.active = False

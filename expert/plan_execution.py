@@ -62,6 +62,7 @@ class PlanExecution:
         controller holds the final stance."""
         sensed = self.controller.parse(observation)
         self.machine.tick(self.context, sensed, self.context.time_s)
+        self.context.feet_force_feedback(sensed)
         action = self.controller.step(observation)
         self.context.time_s += self.controller.dt
         return action
