@@ -7,7 +7,8 @@ The ladder is the iso14122 preset's middle (pitch 0.2625 m, width 0.50 m, round 
 made 4 rungs longer than the climb so the hands can hold above the feet; the plan goes from
 standing on the floor until both feet stand on rung ``--rungs``, with the firm grippers' jaw
 stop. Printed: the number of stances, the whole plan's wall time, the median and largest time
-per posture and SQP iterations (one-by-one), the checker's time, and for the global mode its
+per posture and SQP iterations (one-by-one), the same for the transition postures (both
+stances' contacts placed, the changed one unloaded), the checker's time, and for the global mode its
 time and total cost against the one-by-one plan's (same run). Goal: a whole 8-rung plan in
 under 10 s on this project's 2-core machine.
 """
@@ -40,6 +41,8 @@ def main() -> None:
     whole = time.perf_counter() - started
     per_posture = np.array([s.solve_time_ms for s in plan.stances])
     iterations = np.array([s.iterations for s in plan.stances])
+    transitions = [s.transition for s in plan.stances if s.transition is not None]
+    per_transition = np.array([t.solve_time_ms for t in transitions])
     started = time.perf_counter()
     report = check_plan(plan, robot)
     checking = time.perf_counter() - started
@@ -48,6 +51,8 @@ def main() -> None:
           f"{np.median(per_posture):.0f} ms, max {per_posture.max():.0f} ms; SQP iterations "
           f"median {np.median(iterations):.0f}, max {iterations.max()}; cost "
           f"{plan.total_cost:.3f}; checker {checking:.2f} s ({'passed' if report.passed else report})")
+    print(f"  of which {len(transitions)} transition postures: median {np.median(per_transition):.0f}"
+          f" ms, max {per_transition.max():.0f} ms, {per_transition.sum() / 1e3:.2f} s in all")
     if args.no_global:
         return
     started = time.perf_counter()

@@ -317,11 +317,14 @@ def _solve_sequential(ctx: _Context, stances: list[Stance], q_start: np.ndarray 
 
 
 def _solve_transition(ctx: _Context, stances: list[Stance],
-                      solved: list[tuple[PostureProblem, PostureResult]], index: int
+                      solved: list[tuple[PostureProblem, PostureResult]],
+                      transitions: dict[int, tuple[PostureProblem, PostureResult]], index: int
                       ) -> tuple[Stance, PostureProblem, PostureResult]:
     """The transition posture into stance ``index`` (``PlannedStance.transition``): the
     contacts of the larger of the two stances, held where that stance put them, the changed
-    one unloaded. Raises PlanInfeasibleError when it has none."""
+    one unloaded. Guesses: the same transition one climbing cycle lower carried up (from the
+    solved ``transitions``), the two stances' postures, the reference. Raises
+    PlanInfeasibleError when it has none."""
     before, after = stances[index - 1], stances[index]
     change = before.change_to(after)
     larger = index - 1 if change.kind == "remove" else index
@@ -332,10 +335,19 @@ def _solve_transition(ctx: _Context, stances: list[Stance],
     for k, limb in enumerate(union.contacts):
         if limb == change.contact:
             problem.contacts[k] = replace(problem.contacts[k], carries_force=False)
+    # The larger stance's posture with its forces (the unloaded contact's are zeroed by the
+    # generator) is the closest guess; the other stance's and the reference come after.
+    lambdas = np.concatenate([larger_result.lambdas[t.contact.name]
+                              for t in larger_problem.contacts])
+    inits: list = [(larger_result.q, lambdas),
+                   solved[index - 1 if larger == index else index][1].q, problem.q_ref]
+    source = _period_source(stances, index)
+    if source is not None and source[0] in transitions:
+        inits.insert(0, _carried_up(ctx.ladder, *transitions[source[0]], source[1]))
     best = None
-    for q_init in (larger_result.q, solved[index - 1 if larger == index else index][1].q,
-                   problem.q_ref):
-        result = generate_posture(problem, q_init)
+    for q_init in inits:
+        q_init, lambda_init = q_init if isinstance(q_init, tuple) else (q_init, None)
+        result = generate_posture(problem, q_init, lambda_init)
         if result.converged:
             return union, problem, result
         if best is None or _badness(result) < _badness(best):
@@ -420,16 +432,30 @@ def _periodic_guess(ladder: LadderSpec, stances: list[Stance],
     """A climb repeats itself: stance ``index`` is an earlier stance k rungs higher, reached by
     the same change. That stance's posture carried k rungs up the ladder's axis (the ladder is
     the same there), with its forces, is then a guess (q, lambda) that converges at once."""
+    source = _period_source(stances, index)
+    if source is None:
+        return None
+    j, k = source
+    return _carried_up(ladder, *solved[j], k)
+
+
+def _period_source(stances: list[Stance], index: int) -> tuple[int, int] | None:
+    """(j, k): the latest earlier stance j that is stance ``index`` k rungs lower, reached by
+    the same change; None if there is none."""
     for j in range(index - 1, max(index - PERIOD_SEARCH_STANCES, 1) - 1, -1):
         k = _rung_offset(stances[j], stances[index])
-        if k is None or _rung_offset(stances[j - 1], stances[index - 1]) != k:
-            continue
-        problem, result = solved[j]
-        q = result.q.copy()
-        q[:3] += k * ladder.pitch * np.array([ladder.cot_angle, 0.0, 1.0])
-        lam = np.concatenate([result.lambdas[t.contact.name] for t in problem.contacts])
-        return q, lam
+        if k is not None and _rung_offset(stances[j - 1], stances[index - 1]) == k:
+            return j, k
     return None
+
+
+def _carried_up(ladder: LadderSpec, problem: PostureProblem, result: PostureResult, k: int
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """(q, lambda): a solved posture carried k rungs up the ladder's axis, with its forces."""
+    q = result.q.copy()
+    q[:3] += k * ladder.pitch * np.array([ladder.cot_angle, 0.0, 1.0])
+    lam = np.concatenate([result.lambdas[t.contact.name] for t in problem.contacts])
+    return q, lam
 
 
 def _initial_guesses(problem: PostureProblem, inits: list[np.ndarray]):
@@ -547,8 +573,10 @@ def plan_stances(ladder: LadderSpec, stances: list[Stance], *, jaw_stop_rad: flo
         solved = _improve_globally(ctx, stances, solved)
     planned = [_planned_stance(ctx, stance, problem, result)
                for stance, (problem, result) in zip(stances, solved)]
+    transitions: dict[int, tuple[PostureProblem, PostureResult]] = {}
     for index in range(1, len(stances)):
-        union, problem, result = _solve_transition(ctx, stances, solved, index)
+        union, problem, result = _solve_transition(ctx, stances, solved, transitions, index)
+        transitions[index] = (problem, result)
         planned[index].transition = _planned_stance(ctx, union, problem, result)
     model = ctx.robot.model
     plan = Plan(ladder, jaw_stop_rad, direction, mode,
