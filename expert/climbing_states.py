@@ -30,13 +30,14 @@ from expert.controller import Controller
 from expert.fsm import DONE, State
 from expert.gripper_force_control import GripperForceControl
 from expert.plan import Plan, PlannedContact, PlannedStance
+from expert.robot_model import BODY_JOINTS
 from expert.stance_contacts import qp_contact
 from expert.stance_problem import clearance_pairs
 from expert.stances import LimbContact, Stance, rung_index
 from expert.tasks import ComTask, FrameOrientationTask, FramePositionTask, PostureTask
 from models.errors import ControllerError
 from models.hrp2 import spec as hrp2_spec
-from models.ladder_spec import LadderSpec
+from models.ladder_spec import FLOOR, LANDING, LadderSpec
 
 HANDS = {"right_hand": "right", "left_hand": "left"}
 FORCE_FIELDS = {"right_foot": ("wrench_right_ankle", "r_ankle_ft"),
@@ -48,8 +49,12 @@ COLLISION_INFLUENCE_M = 0.05
 FEET_FEEDBACK_GAIN = 1e-4  # [m/(N s)]: 100 N off the plan moves the CoM 1 cm/s
 FEET_FEEDBACK_MAX_M = 0.05
 SOLE_FRAMES = {"right_foot": "r_sole", "left_foot": "l_sole"}
+LIMB_JOINT_PREFIX = {"right_foot": "RLEG_", "left_foot": "LLEG_", "right_hand": "RARM_",
+                     "left_hand": "LARM_"}
 COMPENSATION_GAIN = 3.0  # K_i / K_p of the compensated CoM and waist tasks [1/s]
-COMPENSATION_MAX_OFFSET = 0.05  # [m, rad]
+COMPENSATION_MAX_OFFSET = 0.05  # [m, rad] on the ladder
+STANDING_COMPENSATION_MAX_OFFSET = 0.1  # [m, rad] (as expert.standing's users found)
+GROUND = (FLOOR, LANDING)
 
 
 def smoothstep(fraction: float) -> float:
@@ -114,18 +119,41 @@ class ClimbContext:
         controller.add_task("posture", context.posture)
         controller.add_task("com", context.com)
         controller.add_task("waist", context.waist)
-        # Ankle compliance compensation (paper III-B) of the CoM and the waist attitude.
-        controller.compensation.max_offset = COMPENSATION_MAX_OFFSET
-        controller.compensation.estimator.estimate_yaw = False
-        controller.compensation.compensate("waist", COMPENSATION_GAIN)
         controller.qp.constraints.append(context.collision)
         for contact in planned.contacts:
             if contact.limb in HANDS:
                 context.grip(contact.limb)
+        for hand in HANDS:  # a free hand stays where it is (behind the ladder) until it moves
+            if planned.stance.surface(hand) is None:
+                context.limb_task(hand, f"{hand[0]}_gripper")
         context.surfaces = {c.limb: c.surface for c in planned.contacts}
         context.planned_forces = {c.limb: c.forces_world.sum(axis=0) for c in planned.contacts}
         context.refresh_collision_pairs()
+        context.apply_support_mode()
         return context
+
+    @property
+    def standing(self) -> bool:
+        """Both soles on the ground (the floor or the landing), whatever the hands hold."""
+        return all(self.surfaces.get(foot) in GROUND for foot in SOLE_FRAMES)
+
+    def apply_support_mode(self) -> None:
+        """The core tasks' weights and the compliance compensation (paper III-B) for the
+        support: standing, the CoM (stiff) and the waist compensated, as on the floor
+        (:mod:`expert.standing`); on the ladder, the waist only, the CoM's set point following
+        the soles' planned forces instead (:meth:`feet_force_feedback`)."""
+        compensation = self.controller.compensation
+        compensation.integral_gains.clear()
+        self.com.error_offset = 0.0
+        self.waist.error_offset = 0.0
+        if self.standing:
+            self.com.weight, self.waist.weight = 1000.0, 100.0
+            compensation.max_offset = STANDING_COMPENSATION_MAX_OFFSET
+            compensation.compensate("com", COMPENSATION_GAIN)
+        else:
+            self.com.weight, self.waist.weight = 100.0, 10.0
+            compensation.max_offset = COMPENSATION_MAX_OFFSET
+        compensation.compensate("waist", COMPENSATION_GAIN)
 
     # -- the model and the sensors ------------------------------------------------------------
     @property
@@ -189,7 +217,7 @@ class ClimbContext:
         ``feet_feedback_gain`` [m/(N s)] per N of error, within FEET_FEEDBACK_MAX_M: how the
         real load spreads over the contacts is the compliance's, which the rigid model lacks
         (a body hanging from one hand leans onto the foot on that side)."""
-        if not self.feet_feedback_gain:
+        if not self.feet_feedback_gain or self.standing:
             return
         com = self.robot.data.com[0]
         rate = np.zeros(3)
@@ -221,6 +249,12 @@ class ClimbContext:
         if self.limb_tasks.pop(limb, None) is not None:
             self.controller.remove_task(f"{limb}_position")
             self.controller.remove_task(f"{limb}_orientation")
+
+
+def limb_chain(limb: str) -> np.ndarray:
+    """Indices, in the body joints' order (``BODY_JOINTS``), of ``limb``'s chain."""
+    prefix = LIMB_JOINT_PREFIX[limb]
+    return np.array([i for i, name in enumerate(BODY_JOINTS) if name.startswith(prefix)])
 
 
 def _own_geoms(contact: LimbContact) -> list[str]:
@@ -273,6 +307,12 @@ class ShiftPosture(TimedState):
         self.joints = context.robot.body_joint_q
         self.joints_start = context.posture.target.copy()
         self.joints_end = self.q_target[self.joints]
+        # A free hand keeps its arm as it is: the plan puts a free limb anywhere clear of the
+        # ladder, even in front of it, where no straight path leads to its next rung.
+        for limb in HANDS:
+            if limb not in context.surfaces and limb not in context.limb_tasks:
+                chain = limb_chain(limb)
+                self.joints_end[chain] = self.joints_start[chain]
         self.com_start = context.com.target.copy()
         self.waist_start = context.waist.target.copy()
         self.com_end, self.waist_end = _posture_com_waist(context, self.q_target)
@@ -356,6 +396,7 @@ class Unload(ForceAdmittance):
         context.controller.remove_contact(self.limb)
         context.exempt.append(LimbContact(self.limb, context.surfaces.pop(self.limb)))
         context.refresh_collision_pairs()
+        context.apply_support_mode()
         context.limb_task(self.limb, contact.frame)
         super().start(context, sensed)
 
@@ -403,6 +444,10 @@ class OpenClamp(TimedState):
 FOOT_LIFT_M = 0.04  # a sole leaves its surface, and crosses over a rung, this high above it
 FOOT_CLEARANCE_M = 0.03  # a sole's front passes this far behind a rung's back face
 HAND_BACK_OFF_M = 0.12  # a clamp leaves, and approaches, its bar from this far behind it
+HAND_BEHIND_LADDER_M = 0.12  # a free clamp crosses over this far behind the ladder's front
+HAND_REACH_M = 0.005  # the model's clamp this close to its planned placement: shut it
+HAND_LATERAL_ADMITTANCE = 5e-4  # [m/(N s)]: the clamp yields sideways to the bar's push
+HAND_INSERT_TIMEOUT_S = 2.0
 
 
 def approach_offset(limb: str, placement_world: np.ndarray) -> np.ndarray:
@@ -436,6 +481,21 @@ def foot_waypoints(ladder: LadderSpec, here: np.ndarray, source: str, target: Pl
     return [here, lifted, behind, end]
 
 
+def hand_waypoints(ladder: LadderSpec, here: pin.SE3, target: PlannedContact
+                   ) -> list[np.ndarray]:
+    """A clamp's path from ``here`` (its frame) to the start of its approach to ``target``:
+    out of its bar's way (along the palm), back behind the ladder's front plane by
+    HAND_BEHIND_LADDER_M (a free hand may hang beside a stringer, in front of it), across to
+    behind its target, then to the approach start."""
+    out = here.translation + approach_offset(target.limb, here.homogeneous)
+    end = target.placement_world[:3, 3] + approach_offset(target.limb, target.placement_world)
+    front = ladder.axis_x(end[2]) - max(ladder.stringer_depth, ladder.rung_step_depth) / 2
+    behind_x = min(out[0], end[0], front - HAND_BEHIND_LADDER_M)
+    back = np.array([behind_x, out[1], out[2]])
+    across = np.array([behind_x, end[1], end[2]])
+    return [here.translation, out, back, across, end]
+
+
 class Transfer(TimedState):
     """Moves the free ``limb`` from where it is to the start of its approach to ``target``
     (the planned contact): away from its surface, then across, clear of the ladder (lifted
@@ -456,14 +516,11 @@ class Transfer(TimedState):
         frame = self.target.frame
         position, orientation = context.limb_task(self.limb, frame)
         here = context.frame_placement(frame)
-        placement = self.target.placement_world
         if self.limb.endswith("foot"):
             self.waypoints = foot_waypoints(context.plan.ladder, here.translation,
                                             self.source, self.target)
         else:
-            out = here.translation + approach_offset(self.limb, here.homogeneous)
-            self.waypoints = [here.translation, out,
-                              placement[:3, 3] + approach_offset(self.limb, placement)]
+            self.waypoints = hand_waypoints(context.plan.ladder, here, self.target)
         self.rotation_start, self.rotation_end = here.rotation, self.target.placement_world[:3, :3]
         self.body = ShiftPosture(self.body_posture, duration_s=self.segment_s *
                                  (len(self.waypoints) - 1), settle_s=0.0)
@@ -495,14 +552,21 @@ class Transfer(TimedState):
 
 class Approach(TimedState):
     """Moves ``limb`` from its approach start towards the planned contact at ``speed_m_s``
-    (its own surface exempt from collision avoidance), up to ``overshoot_m`` beyond it, until
-    the measured external force exceeds ``threshold_n`` (a sole pressed on its rung, the bar
-    on the open clamp's palm): done. "no_contact" when the overshoot is reached first."""
+    (its own surface exempt from collision avoidance). A sole goes up to ``overshoot_m``
+    beyond it, until the measured external force exceeds ``threshold_n`` (pressed on its
+    rung): done, "no_contact" when the overshoot is reached first. A clamp goes to the
+    planned placement, the bar then inside its open cavity (a touch on the way, the bar on a
+    wall's edge, is no grasp): done there, or "clamp_blocked" when a force over
+    ``threshold_n`` stops it before."""
 
     def __init__(self, limb: str, target: PlannedContact, speed_m_s: float = 0.05,
-                 threshold_n: float = 30.0, overshoot_m: float = 0.02) -> None:
+                 threshold_n: float | None = None, overshoot_m: float = 0.02) -> None:
         self.limb, self.target = limb, target
-        self.speed, self.threshold, self.overshoot = speed_m_s, threshold_n, overshoot_m
+        self.is_hand = limb in HANDS
+        if threshold_n is None:
+            threshold_n = 60.0 if self.is_hand else 30.0
+        self.speed, self.threshold = speed_m_s, threshold_n
+        self.overshoot = 0.0 if self.is_hand else overshoot_m
         self.name = f"approach_{limb}"
 
     def start(self, context: ClimbContext, sensed: dict) -> None:
@@ -515,13 +579,34 @@ class Approach(TimedState):
         self.direction = direction / max(self.length, 1e-9)
         context.exempt.append(LimbContact(self.limb, self.target.surface))
         context.refresh_collision_pairs()
+        self.side_shift = np.zeros(3)
 
     def run(self, context: ClimbContext, sensed: dict) -> bool:
         self.tick(context)
         travelled = min(self.speed * self.elapsed_s, self.length + self.overshoot)
         self.position.set_target(self.begin + travelled * self.direction)
-        force = context.external_force(self.limb, sensed)
-        if float(np.linalg.norm(force)) >= self.threshold:
+        force_world = context.external_force(self.limb, sensed)
+        force = float(np.linalg.norm(force_world))
+        if self.is_hand:
+            # The bar pushing sideways (on a wall's or the jaw's edge: the real hand is off the
+            # model's by the servos' sag) slides the clamp off the edge; pushing back along the
+            # approach, on the palm, means the bar is in.
+            axial = -float(force_world @ self.direction)
+            lateral = force_world + axial * self.direction
+            self.side_shift += HAND_LATERAL_ADMITTANCE * lateral * context.controller.dt
+            self.position.set_target(self.position.target + self.side_shift)
+            error = np.linalg.norm(self.target.placement_world[:3, 3] + self.side_shift
+                                   - context.frame_placement(self.target.frame).translation)
+            if axial >= self.threshold:
+                return True  # the palm on the bar
+            if travelled >= self.length and error < HAND_REACH_M:
+                return True
+            if self.elapsed_s >= self.length / self.speed + HAND_INSERT_TIMEOUT_S:
+                self._output = (f"clamp_blocked: {self.limb} {error * 1e3:.0f} mm from its "
+                                f"bar, {force:.0f} N on it")
+                return True
+            return False
+        if force >= self.threshold:
             return True
         if travelled >= self.length + self.overshoot:
             self._output = (f"no_contact: {self.limb} {self.overshoot * 1e3:.0f} mm past "
@@ -563,6 +648,7 @@ class AddContact(State):
         context.surfaces[limb] = self.target.surface
         context.exempt = [e for e in context.exempt if e.limb != limb]
         context.refresh_collision_pairs()
+        context.apply_support_mode()
         return True
 
 
@@ -612,8 +698,9 @@ def change_states(plan: Plan, index: int) -> list[State]:
     source = next((plan.stances[i].stance.surface(limb) for i in range(index - 1, -1, -1)
                    if plan.stances[i].stance.surface(limb)), None)
     states = [Transfer(limb, source, target, transition), Approach(limb, target)]
-    if limb in HANDS:
-        states.append(ShutClamp(limb))
-    states += [Load(target), AddContact(target),
-               ShiftPosture(after, name=f"shift_onto_{limb}")]
+    # A sole is loaded with its planned force (else the real robot keeps its weight where it
+    # was); a clamp is not pushed or pulled to its plan's force: it takes load as the next
+    # contact to leave is unloaded, and a pull on a loose clamp would open it.
+    states.append(ShutClamp(limb) if limb in HANDS else Load(target))
+    states += [AddContact(target), ShiftPosture(after, name=f"shift_onto_{limb}")]
     return states

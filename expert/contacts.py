@@ -22,6 +22,9 @@ from models.hrp2 import spec as hrp2_spec
 
 CONTACT_KINDS = ("sole_on_plane", "sole_on_rung", "clamp_on_bar")
 SOLE_THICKNESS_BELOW_SITE_M = 0.0  # the sole sites are on the sole's surface
+# A flat sole's contact points lie this far inside its edges, in the planner and the QP: the
+# centre of pressure then keeps a margin, where a small model error would tip the real foot.
+SOLE_SUPPORT_MARGIN_M = 0.03
 
 
 @dataclass

@@ -147,6 +147,8 @@ class Plan:
         pattern: the climbing pattern's record (``ClimbingPattern.to_dict``), or None for a
             user-specified sequence.
         planning_time_s: wall time the planner spent.
+        sequential_cost: in the global mode, the total cost of the one-by-one plan it
+            started from (the global plan's is never higher); None otherwise.
     """
 
     ladder: LadderSpec
@@ -157,6 +159,7 @@ class Plan:
     stances: list[PlannedStance]
     pattern: dict[str, Any] | None = None
     planning_time_s: float = 0.0
+    sequential_cost: float | None = None
 
     def __post_init__(self) -> None:
         if self.direction not in ("up", "down"):
@@ -187,7 +190,7 @@ class Plan:
                    for stance, transition in zip(backwards, following)]
         return Plan(self.ladder, self.jaw_stop_rad, "down" if self.direction == "up" else "up",
                     self.mode, list(self.joint_names), stances, self.pattern,
-                    self.planning_time_s)
+                    self.planning_time_s, self.sequential_cost)
 
     # -- JSON ------------------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
@@ -195,6 +198,7 @@ class Plan:
                 "jaw_stop_rad": self.jaw_stop_rad, "direction": self.direction,
                 "mode": self.mode, "joint_names": self.joint_names, "pattern": self.pattern,
                 "planning_time_s": self.planning_time_s,
+                "sequential_cost": self.sequential_cost,
                 "stances": [s.to_dict() for s in self.stances]}
 
     @classmethod
@@ -208,7 +212,8 @@ class Plan:
                        str(data["direction"]), str(data["mode"]),
                        [str(n) for n in data["joint_names"]],
                        [PlannedStance.from_dict(s) for s in data["stances"]],
-                       data.get("pattern"), float(data.get("planning_time_s", 0.0)))
+                       data.get("pattern"), float(data.get("planning_time_s", 0.0)),
+                       data.get("sequential_cost"))
         except KeyError as missing:
             raise PlanningError(f"plan file lacks the field {missing}") from None
 

@@ -154,11 +154,13 @@ def _placement_errors(ladder: LadderSpec, contact: PlannedContact, placement: pi
 
 
 def _touching(plan: Plan, index: int) -> list[tuple[str, str]]:
-    """The (limb, surface) pairs of stance ``index`` and (a contact just removed: the limb
-    leaves from there) of the stance before."""
-    touching = [(c.limb, c.surface) for c in plan.stances[index].contacts]
-    if index > 0:
-        touching += [(c.limb, c.surface) for c in plan.stances[index - 1].contacts]
+    """The (limb, surface) pairs of stance ``index`` and of its neighbours: a contact just
+    removed leaves from its surface, one about to be added goes down to it (a plan read
+    backwards, the descent, swaps the two)."""
+    touching = []
+    for neighbour in (index - 1, index, index + 1):
+        if 0 <= neighbour < len(plan.stances):
+            touching += [(c.limb, c.surface) for c in plan.stances[neighbour].contacts]
     return touching
 
 

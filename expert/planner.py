@@ -51,6 +51,7 @@ from expert.posture_generator import (
     generate_posture,
     normal_to_bar_in_frame,
     posture_cost,
+    turn_about_bar,
 )
 from expert.robot_model import RobotModel
 from expert.stance_problem import contact_target, stance_problem
@@ -68,6 +69,7 @@ __all__ = [
 ]
 
 MODES = ("sequential", "global")
+HELD_TURN_RAD = 1.0  # how far a held contact may turn about its bar between two stances
 # The joints of each limb's chain, by name prefix: reset to the reference when the limb moves.
 LIMB_JOINT_PREFIX = {"right_foot": "RLEG_", "left_foot": "LLEG_", "right_hand": "RARM_",
                      "left_hand": "LARM_"}
@@ -161,19 +163,21 @@ class InfeasibilityReport:
                 f"{self.status}")
 
 
-def held_target(target: ContactTarget, frame_placement: pin.SE3) -> ContactTarget:
+def held_target(target: ContactTarget, frame_placement: pin.SE3,
+                turn_rad: float = HELD_TURN_RAD) -> ContactTarget:
     """``target`` held where a stance before put its frame (``frame_placement``, world): a
     contact on a bar keeps its place along the bar but may still turn about it by up to
-    ``HELD_TURN_RAD`` (a clamp or a sole rocks on a round rung; the cylindrical model with its
+    ``turn_rad`` (a clamp or a sole rocks on a round rung; the cylindrical model with its
     slide range shut); any other contact is fixed (6 constraints)."""
     if target.model != "cylindrical":
         return ContactTarget(target.contact, "fixed", frame_placement)
     point = frame_placement.act(target.point_in_frame)
     along = float(target.placement.rotation[:, 0] @ (point - target.placement.translation))
-    if target.turn_range is not None:  # its own bounds (a sole's rock) hold as they are
-        return replace(target, slide_range=(along, along))
+    if target.turn_range is not None and target.contact.kind != "clamp_on_bar":
+        return replace(target, slide_range=(along, along))  # a sole's rock bounds hold
+    # A clamp turns about its bar from where it was (a new grasp's bounds were its own).
     reference = frame_placement.rotation @ normal_to_bar_in_frame(target)
-    return replace(target, slide_range=(along, along), turn_range=(-HELD_TURN_RAD, HELD_TURN_RAD),
+    return replace(target, slide_range=(along, along), turn_range=(-turn_rad, turn_rad),
                    turn_reference=reference)
 
 
@@ -197,10 +201,12 @@ class _Context:
             for limb, prefix in LIMB_JOINT_PREFIX.items()}
 
     def problem(self, stance: Stance, fixed: dict[str, pin.SE3] | None = None,
-                released: LimbContact | None = None, banded: bool = True) -> PostureProblem:
-        """The stance's problem; the limbs of ``fixed`` held at those frame placements; the
-        contact just ``released`` exempt from clearance against its surface; the new rung
-        contacts within the lateral band (``banded``) or anywhere on their side."""
+                released: LimbContact | None = None, banded: bool = True,
+                held_turn_rad: float = HELD_TURN_RAD) -> PostureProblem:
+        """The stance's problem; the limbs of ``fixed`` held at those frame placements (a
+        contact on a bar free to turn about it by ``held_turn_rad``); the contact just
+        ``released`` exempt from clearance against its surface; the new rung contacts within
+        the lateral band (``banded``) or anywhere on their side."""
         band = self.settings.lateral_band_m if banded else None
         problem = stance_problem(self.robot, self.collision, self.ladder, stance,
                                  self.jaw_stop_rad, self.settings.weights, released=released,
@@ -212,7 +218,7 @@ class _Context:
         problem.torque_fraction = self.settings.torque_fraction
         for index, (limb, target) in enumerate(zip(stance.contacts, problem.contacts)):
             if fixed and limb.limb in fixed:
-                problem.contacts[index] = held_target(target, fixed[limb.limb])
+                problem.contacts[index] = held_target(target, fixed[limb.limb], held_turn_rad)
         return problem
 
     def mirror_partner(self, q: np.ndarray, stance: Stance, added: LimbContact
@@ -297,6 +303,8 @@ def _solve_sequential(ctx: _Context, stances: list[Stance], q_start: np.ndarray 
             inits.append(q_previous)
         elif q_start is not None:
             inits.append(q_start)
+            problem = ctx.problem(stance)  # its contacts where the robot stands now:
+            fixed = _frame_placements(ctx.robot, q_start, problem, stance)
         problem = ctx.problem(stance, fixed, released)
         inits.append(problem.q_ref)
         best = None
@@ -322,7 +330,8 @@ def _solve_transition(ctx: _Context, stances: list[Stance],
                       ) -> tuple[Stance, PostureProblem, PostureResult]:
     """The transition posture into stance ``index`` (``PlannedStance.transition``): the
     contacts of the larger of the two stances, held where that stance put them, the changed
-    one unloaded. Guesses: the same transition one climbing cycle lower carried up (from the
+    one unloaded, a clamp turning about its bar within a held turn of both stances'
+    placements. Guesses: the same transition one climbing cycle lower carried up (from the
     solved ``transitions``), the two stances' postures, the reference. Raises
     PlanInfeasibleError when it has none."""
     before, after = stances[index - 1], stances[index]
@@ -332,9 +341,19 @@ def _solve_transition(ctx: _Context, stances: list[Stance],
     larger_problem, larger_result = solved[larger]
     placements = _frame_placements(ctx.robot, larger_result.q, larger_problem, union)
     problem = ctx.problem(union, placements)
+    smaller = index if larger == index - 1 else index - 1
+    others = _frame_placements(ctx.robot, solved[smaller][1].q, solved[smaller][0],
+                               stances[smaller])
     for k, limb in enumerate(union.contacts):
+        target = problem.contacts[k]
         if limb == change.contact:
-            problem.contacts[k] = replace(problem.contacts[k], carries_force=False)
+            problem.contacts[k] = replace(target, carries_force=False)
+        elif target.turn_range is not None and target.contact.kind == "clamp_on_bar":
+            # Within a held turn of both stances' placements of this clamp.
+            other = turn_about_bar(target, others[limb.limb].rotation)
+            low = max(target.turn_range[0], other - HELD_TURN_RAD)
+            high = min(target.turn_range[1], other + HELD_TURN_RAD)
+            problem.contacts[k] = replace(target, turn_range=(low, max(low, high)))
     # The larger stance's posture with its forces (the unloaded contact's are zeroed by the
     # generator) is the closest guess; the other stance's and the reference come after.
     lambdas = np.concatenate([larger_result.lambdas[t.contact.name]
@@ -409,7 +428,6 @@ PARTNER = {"right_foot": "left_foot", "left_foot": "right_foot", "right_hand": "
 # HRP-2's legs (hip yaw, roll, pitch, knee, ankle pitch, roll) and arms (shoulder pitch, roll,
 # yaw, elbow, wrist yaw, pitch): the yaw and roll joints change sign in the mirror.
 MIRROR_SIGNS = {"RLEG_": (-1, -1, 1, 1, 1, -1), "RARM_": (1, -1, -1, 1, -1, 1)}
-HELD_TURN_RAD = 1.0  # how far a held contact may turn about its bar between two stances
 
 
 def _rung_offset(a: Stance, b: Stance) -> int | None:
@@ -538,7 +556,9 @@ def plan_stances(ladder: LadderSpec, stances: list[Stance], *, jaw_stop_rad: flo
         direction: recorded in the plan ("up" or "down").
         pattern: recorded in the plan (None for a user sequence).
         settings: planner knobs; robot: the rigid model (loaded if None).
-        q_start: (nq,) an initial guess for the first stance (the robot's current posture).
+        q_start: (nq,) the robot's current posture (its model's estimate): the first
+            stance's contacts are held where it puts them, and it is the first stance's first
+            guess. A plan from where the robot stands, rather than where the planner likes.
 
     Raises:
         PlanningError: bad input (an unknown mode, stances not one change apart, surfaces the
@@ -569,7 +589,10 @@ def plan_stances(ladder: LadderSpec, stances: list[Stance], *, jaw_stop_rad: flo
             reports.append(error.report)
     if solved is None:  # report the attempt that got farthest
         raise PlanInfeasibleError(max(reports, key=lambda r: r.stance_index))
+    sequential_cost = None
     if mode == "global" and len(stances) > 1:
+        sequential_cost = float(sum(posture_cost(problem, result.q, result.lambdas)
+                                    for problem, result in solved))
         solved = _improve_globally(ctx, stances, solved)
     planned = [_planned_stance(ctx, stance, problem, result)
                for stance, (problem, result) in zip(stances, solved)]
@@ -582,7 +605,7 @@ def plan_stances(ladder: LadderSpec, stances: list[Stance], *, jaw_stop_rad: flo
     plan = Plan(ladder, jaw_stop_rad, direction, mode,
                 [model.names[j] for j in range(2, model.njoints)], planned,
                 pattern.to_dict() if pattern is not None else None,
-                time.perf_counter() - started)
+                time.perf_counter() - started, sequential_cost)
     report = check_plan(plan, ctx.robot, held_turn_rad=HELD_TURN_RAD)
     if not report.passed:
         raise PlanningError(f"the planner's own plan fails the checker: {report}")
@@ -592,8 +615,8 @@ def plan_stances(ladder: LadderSpec, stances: list[Stance], *, jaw_stop_rad: flo
 def plan_climb(ladder: LadderSpec, *, jaw_stop_rad: float, direction: str = "up",
                pattern: ClimbingPattern | str | None = None, target_rung: int | None = None,
                to_landing: bool = False, mode: str = "sequential",
-               settings: PlannerSettings | None = None, robot: RobotModel | None = None
-               ) -> Plan:
+               settings: PlannerSettings | None = None, robot: RobotModel | None = None,
+               q_start: np.ndarray | None = None) -> Plan:
     """Plans climbing ``ladder`` up from the floor to ``target_rung`` (or onto the landing),
     or, with ``direction="down"``, the reverse plan: from there down to the floor.
 
@@ -603,5 +626,5 @@ def plan_climb(ladder: LadderSpec, *, jaw_stop_rad: float, direction: str = "up"
     pattern = resolve_pattern(ladder, pattern)
     stances = climbing_sequence(ladder, pattern, target_rung, to_landing)
     plan = plan_stances(ladder, stances, jaw_stop_rad=jaw_stop_rad, mode=mode, direction="up",
-                        pattern=pattern, settings=settings, robot=robot)
+                        pattern=pattern, settings=settings, robot=robot, q_start=q_start)
     return plan.reversed() if direction == "down" else plan

@@ -153,7 +153,10 @@ class PostureWeights:
     """Cost weights. posture: per rad^2 of joint error; base: per m^2/rad^2 of free-flyer
     error; force: per N^2 of lambda; clamp_torque: per (N m)^2 of jaw-point motor torque;
     damping: per unit^2 of dq (Levenberg damping, no effect on the solution); contact_penalty:
-    per m^2/rad^2 of contact error while the contacts are far (penalty mode)."""
+    per m^2/rad^2 of contact error while the contacts are far (penalty mode); com_centering:
+    per m^2 of horizontal distance between the CoM and the mean of the
+    ``PostureProblem.com_over_frames`` (a standing robot's CoM kept over its feet: the rigid
+    model stands at the edge of its soles, the compliant robot then tips over)."""
 
     posture: float = 1.0
     base: float = 1e-3
@@ -161,6 +164,7 @@ class PostureWeights:
     clamp_torque: float = 0.0
     damping: float = 1e-3
     contact_penalty: float = 1e4
+    com_centering: float = 0.0
 
 
 @dataclass
@@ -180,6 +184,8 @@ class PostureProblem:
         torque_fraction: the fraction of the effort limits the posture's static torques may
             use, (0, 1]: a margin for what the rigid model misses on the real robot (the ankle
             bushes, servo sag, clamp gaps), which loads the joints beyond the model's torques.
+        com_over_frames: frames whose mean the CoM is drawn over, horizontally, with the
+            weight ``weights.com_centering`` (e.g. both soles of a standing stance).
     """
 
     robot: RobotModel
@@ -193,6 +199,7 @@ class PostureProblem:
     max_iterations: int = 200
     tolerance: float = 1e-4
     torque_fraction: float = 1.0
+    com_over_frames: tuple[str, ...] = ()
 
     def effort_limit(self) -> np.ndarray:
         """(nv - 6,) the actuated joints' torque bounds the posture keeps [N m]."""
@@ -391,7 +398,28 @@ def posture_cost(problem: PostureProblem, q: np.ndarray, lambdas: dict[str, np.n
         if target.contact.kind == "clamp_on_bar" and w.clamp_torque > 0:
             torques = _jaw_torque_rows(target.contact) @ lam
             cost += w.clamp_torque * float(torques @ torques)
+    if problem.com_over_frames and w.com_centering > 0:
+        robot = problem.robot
+        _update_kinematics(robot, q)
+        offset, _ = _com_offset_terms(problem)
+        cost += w.com_centering * float(offset @ offset)
     return cost
+
+
+def _com_offset_terms(problem: PostureProblem) -> tuple[np.ndarray, np.ndarray]:
+    """(2,) the CoM's horizontal offset from the mean of ``com_over_frames`` [m] and its
+    (2, nv) Jacobian, at the model's last kinematics update."""
+    robot = problem.robot
+    model, data = robot.model, robot.data
+    jacobian = pin.jacobianCenterOfMass(model, data, False)[:2].copy()  # also sets data.com[0]
+    offset = data.com[0][:2].copy()
+    frames = problem.com_over_frames
+    for frame in frames:
+        frame_id = robot.frame_id(frame)
+        offset -= data.oMf[frame_id].translation[:2] / len(frames)
+        jacobian -= pin.getFrameJacobian(model, data, frame_id,
+                                         pin.LOCAL_WORLD_ALIGNED)[:2] / len(frames)
+    return offset, jacobian
 
 
 # -- clearances ----------------------------------------------------------------------------------
@@ -558,6 +586,10 @@ def _stance_block(problem: PostureProblem, q: np.ndarray, lam: np.ndarray,
     H[:nv, :nv] += np.diag(posture_weight + w.damping)
     g[:nv] -= posture_weight * posture_error
     H[nv:, nv:] += w.force * np.eye(n_lambda)
+    if problem.com_over_frames and w.com_centering > 0:
+        offset, jacobian = _com_offset_terms(problem)
+        H[:nv, :nv] += w.com_centering * jacobian.T @ jacobian
+        g[:nv] += w.com_centering * jacobian.T @ offset
     start = nv
     for target in targets:
         size = target.contact.n_lambda

@@ -7,12 +7,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from expert.contacts import sole_on_plane
+from expert.contacts import SOLE_SUPPORT_MARGIN_M, sole_on_plane
 from expert.controller import Controller
 from expert.tasks import ComTask, FrameOrientationTask, PostureTask
 
 FLOOR_FRICTION = 1.0  # the floor's, as the robot's model of the world knows it
-SOLE_MARGIN_M = 0.03  # the QP's centre of pressure stays this far inside each sole's edges
+SOLE_MARGIN_M = SOLE_SUPPORT_MARGIN_M  # the QP's centre of pressure keeps inside the soles
 
 
 @dataclass

@@ -23,7 +23,7 @@ import pinocchio as pin
 import pytest
 
 from expert.constraints import ContactConstraint, DynamicsConstraint, JointLimitConstraint
-from expert.contacts import Contact, clamp_on_bar, sole_on_plane, sole_on_rung
+from expert.contacts import Contact, clamp_on_bar, sole_on_plane, sole_on_rung, turning_about_bar
 from expert.robot_model import RobotModel
 from expert.tasks import (
     ComTask,
@@ -33,6 +33,7 @@ from expert.tasks import (
     PostureTask,
 )
 from expert.whole_body_qp import QPContext
+from models.errors import ControllerError
 
 EPS = 1e-6  # finite-difference step (configuration and time)
 SEEDS = range(4)
@@ -488,3 +489,21 @@ def test_critical_damping_default_and_bad_gains(robot):
         FrameOrientationTask(robot, "waist", np.eye(2))
     with pytest.raises(ControllerError):
         FramePositionTask(robot, "no_such_frame", np.zeros(3))
+
+
+def test_a_clamp_turning_about_its_bar_is_free_to_turn_only(robot):
+    """turning_about_bar frees one twist, the turn about the bar's axis (through a point off
+    the frame's origin): the contact rows annihilate it and keep the other five motions."""
+    contact = turning_about_bar(clamp_on_bar("left_hand", "l", 0.9), np.array([0.01, 0.0, -0.02]))
+    selection = contact.selection()
+    assert selection.shape == (5, 6)
+    np.testing.assert_allclose(selection @ selection.T, np.eye(5), atol=1e-12)
+    turn = contact.free_twists[0]
+    np.testing.assert_allclose(selection @ turn, 0.0, atol=1e-12)
+    # The axis point does not move under that twist: v_c = v_o + w x c = 0.
+    np.testing.assert_allclose(turn[:3] + np.cross(turn[3:], [0.01, 0.0, -0.02]), 0.0,
+                               atol=1e-12)
+    contact.free_axes = (2,)  # and the insertion axis under force control too
+    assert contact.selection().shape == (4, 6)
+    with pytest.raises(ControllerError, match="only a clamp"):
+        turning_about_bar(sole_on_plane("right_foot", "r", 0.7), np.zeros(3))

@@ -59,6 +59,19 @@ def test_climb_passes_the_checker(robot, climb_plan):
           f"{worst['equilibrium_force_n']:.2e} N, {worst['equilibrium_moment_nm']:.2e} N m")
 
 
+def test_transition_postures_unload_the_changed_contact(climb_plan):
+    """Each transition posture has both stances' contacts, and no force on the changed one."""
+    for before, after in zip(climb_plan.stances, climb_plan.stances[1:]):
+        change = before.stance.change_to(after.stance)
+        transition = after.transition
+        larger = before if change.kind == "remove" else after
+        assert transition.stance == larger.stance
+        unloaded = transition.contact(change.contact.limb)
+        np.testing.assert_allclose(unloaded.forces_world, 0.0, atol=1e-3)  # [N]
+        assert all(np.abs(c.forces_world).sum() > 1.0 for c in transition.contacts
+                   if c.limb != change.contact.limb)
+
+
 def test_descent_is_the_reverse_plan(robot, climb_plan):
     down = climb_plan.reversed()
     assert down.direction == "down"
@@ -74,8 +87,12 @@ def test_plan_json_round_trip(tmp_path, mount_plan):
     loaded = Plan.load(path)
     assert loaded.ladder == mount_plan.ladder
     assert [s.stance for s in loaded.stances] == [s.stance for s in mount_plan.stances]
-    for a, b in zip(loaded.stances, mount_plan.stances):
+    for index, (a, b) in enumerate(zip(loaded.stances, mount_plan.stances)):
         np.testing.assert_array_equal(a.q, b.q)
+        assert (a.transition is None) == (b.transition is None) == (index == 0)
+        if index:
+            assert a.transition.stance == b.transition.stance
+            np.testing.assert_array_equal(a.transition.q, b.transition.q)
         for ca, cb in zip(a.contacts, b.contacts):
             np.testing.assert_array_equal(ca.forces_world, cb.forces_world)
             np.testing.assert_array_equal(ca.placement_world, cb.placement_world)
@@ -114,10 +131,12 @@ def test_global_mode_costs_no_more(robot, mount_plan):
     stances = [s.stance for s in mount_plan.stances]
     global_plan = plan_stances(ISO, stances, jaw_stop_rad=JAW_STOP, mode="global", robot=robot)
     assert check_plan(global_plan, robot).passed
-    assert global_plan.total_cost <= mount_plan.total_cost + 1e-9
-    print(f"mount, {len(stances)} stances: one-by-one cost {mount_plan.total_cost:.4f} in "
-          f"{mount_plan.planning_time_s:.1f} s, global {global_plan.total_cost:.4f} in "
-          f"{global_plan.planning_time_s:.1f} s")
+    # Against the one-by-one plan it started from (planning again in the same process may
+    # take another path: the SQP's outcome depends on rounding noise, see the notes).
+    assert global_plan.total_cost <= global_plan.sequential_cost + 1e-9
+    print(f"mount, {len(stances)} stances: one-by-one cost {global_plan.sequential_cost:.4f}, "
+          f"global {global_plan.total_cost:.4f} in {global_plan.planning_time_s:.1f} s "
+          f"(the fixture's one-by-one plan: {mount_plan.total_cost:.4f})")
 
 
 def test_unreachable_rung_is_reported(robot):
