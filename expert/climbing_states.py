@@ -443,7 +443,7 @@ class OpenClamp(TimedState):
 
 FOOT_LIFT_M = 0.04  # a sole leaves its surface, and crosses over a rung, this high above it
 FOOT_CLEARANCE_M = 0.03  # a sole's front passes this far behind a rung's back face
-HAND_BACK_OFF_M = 0.12  # a clamp leaves, and approaches, its bar from this far behind it
+HAND_BACK_OFF_M = 0.16  # a clamp leaves, and approaches, its bar from this far behind it
 HAND_BEHIND_LADDER_M = 0.12  # a free clamp crosses over this far behind the ladder's front
 HAND_REACH_M = 0.005  # the model's clamp this close to its planned placement: shut it
 HAND_LATERAL_ADMITTANCE = 5e-4  # [m/(N s)]: the clamp yields sideways to the bar's push

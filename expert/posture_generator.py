@@ -164,7 +164,7 @@ class PostureWeights:
     clamp_torque: float = 0.0
     damping: float = 1e-3
     contact_penalty: float = 1e4
-    com_centering: float = 0.0
+    com_centering: float = 100.0
 
 
 @dataclass

@@ -23,7 +23,7 @@ import numpy as np
 import pinocchio as pin
 
 from expert.collision_geometry import CollisionGeometry
-from expert.contacts import clamp_on_bar, sole_on_plane, sole_on_rung
+from expert.contacts import SOLE_SUPPORT_MARGIN_M, clamp_on_bar, sole_on_plane, sole_on_rung
 from expert.posture_generator import (
     ClearancePair,
     ContactTarget,
@@ -58,6 +58,7 @@ CLAMP_CLEARANCE_TO_STRINGER_M = 0.06  # clamp centre to stringer: the clamp is 0
 HAND_MIN_Y_M = 0.05  # a clamp stays on its own side of the ladder's centre line
 SOLE_MIN_Y_M = 0.03
 SOLE_ROCK_RAD = 0.35  # a sole on a round rung stays within this of level (toes up or down)
+STANDING_CLAMP_TURN_RAD = 0.8
 SOLE_EDGE_MARGIN_M = 0.01  # a sole's contact points stay this far inside the surface's edges
 FLOOR_TOE_CLEARANCE_M = 0.03  # toes behind the ladder's front on the floor
 FLOOR_STAND_DEPTH_M = 0.30  # how far back from the ladder a sole may stand on the floor
@@ -98,12 +99,15 @@ def nominal_lateral_position(ladder: LadderSpec, limb: LimbContact) -> float:
 
 def contact_target(ladder: LadderSpec, limb: LimbContact, jaw_stop_rad: float,
                    lateral_band_m: float | None = None,
-                   hand_band: tuple[float, float] | None = None) -> ContactTarget:
+                   hand_band: tuple[float, float] | None = None,
+                   standing: bool = False) -> ContactTarget:
     """The contact target of ``limb`` on ``ladder`` (see the module's docstring). With
     ``lateral_band_m``, a sole on a rung may slide only that far [m] either side of its
     :func:`nominal_lateral_position` (the planner's one-by-one mode: a contact placed at the
     side of its range would leave the next stances no room). With ``hand_band`` (|y|, band)
-    [m], a clamp on a rung stays within band of |y| from the ladder's centre line.
+    [m], a clamp on a rung stays within band of |y| from the ladder's centre line. ``standing``
+    (no foot on a rung yet): a clamp's mouth faces the ladder within STANDING_CLAMP_TURN_RAD
+    of horizontal.
 
     Raises:
         PlanningError: for a surface the ladder lacks, or a contact the robot cannot make
@@ -123,7 +127,7 @@ def contact_target(ladder: LadderSpec, limb: LimbContact, jaw_stop_rad: float,
             x_max = toe_x - hrp2_spec.SOLE_FRONT_M
             low, high = (-FLOOR_FEET_MAX_Y_M, -SOLE_MIN_Y_M - sole_edge) if side == "r" else (
                 SOLE_MIN_Y_M + sole_edge, FLOOR_FEET_MAX_Y_M)
-            return _plane_target(sole_on_plane(name, side, friction), np.eye(3), np.zeros(3),
+            return _plane_target(sole_on_plane(name, side, friction, SOLE_SUPPORT_MARGIN_M), np.eye(3), np.zeros(3),
                                  (x_max - FLOOR_STAND_DEPTH_M, x_max, low, high))
         if limb.surface == LANDING:
             front = ladder.landing_front_x
@@ -132,7 +136,7 @@ def contact_target(ladder: LadderSpec, limb: LimbContact, jaw_stop_rad: float,
             reach = ladder.passage_width / 2 - sole_edge
             low, high = (-reach, -SOLE_MIN_Y_M - sole_edge) if side == "r" else (
                 SOLE_MIN_Y_M + sole_edge, reach)
-            return _plane_target(sole_on_plane(name, side, friction), np.eye(3),
+            return _plane_target(sole_on_plane(name, side, friction, SOLE_SUPPORT_MARGIN_M), np.eye(3),
                                  np.array([0.0, 0.0, ladder.landing_height]),
                                  (x_min, x_max, low, high))
         low, high = _sole_y_range(limb, half_width - sole_edge)
@@ -169,9 +173,13 @@ def contact_target(ladder: LadderSpec, limb: LimbContact, jaw_stop_rad: float,
     if hand_band is not None:
         sign = -1.0 if side == "r" else 1.0
         low, high = _band(low, high, sign * min(hand_band[0], reach), hand_band[1])
+    # Grasped from the floor, a clamp's mouth faces the ladder within STANDING_CLAMP_TURN_RAD
+    # of horizontal: the standing robot reaches the rung from behind it, not from below.
+    turn = (-STANDING_CLAMP_TURN_RAD, STANDING_CLAMP_TURN_RAD) if standing else None
     return ContactTarget(clamp_on_bar(name, side, friction), "cylindrical",
                          pin.SE3(BAR_ROTATION, ladder.rung_center(rung)),
-                         slide_range=(low, high), point_in_frame=[0.0, 0.0, -rest])
+                         slide_range=(low, high), point_in_frame=[0.0, 0.0, -rest],
+                         turn_range=turn, turn_reference=np.array([0.0, 0.0, 1.0]))
 
 
 def clearance_pairs(collision: CollisionGeometry, stance: Stance,
@@ -226,7 +234,7 @@ def stance_problem(robot: RobotModel, collision: CollisionGeometry, ladder: Ladd
         raise PlanningError("a stance needs at least one contact")
     standing = not any(rung_index(c.surface) is not None for c in stance.contacts if c.is_foot)
     hand_band = standing_hand_band if standing else None
-    targets = [contact_target(ladder, limb, jaw_stop_rad, lateral_band_m, hand_band)
+    targets = [contact_target(ladder, limb, jaw_stop_rad, lateral_band_m, hand_band, standing)
                for limb in stance.contacts]
     reference = reference_posture(robot, ladder, stance) if q_ref is None else q_ref
     # Standing on both soles, the CoM is drawn over them (PostureWeights.com_centering).
