@@ -94,6 +94,8 @@ class ClimbContext:
     # Per contact, the force [N, world] the plan expects it to carry now.
     planned_forces: dict[str, np.ndarray] = field(default_factory=dict)
     feet_feedback_gain: float = FEET_FEEDBACK_GAIN
+    # Per force sensor site, the weight [N, world] of the limb's part beyond it.
+    sensor_weights: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
     exempt: list[LimbContact] = field(default_factory=list)  # limbs touching outside the QP
 
     @classmethod
@@ -173,7 +175,7 @@ class ClimbContext:
         return measured - self._beyond_sensor_weight(site)
 
     def _beyond_sensor_weight(self, site: str) -> np.ndarray:
-        cache = self.__dict__.setdefault("_weights", {})
+        cache = self.sensor_weights
         if site not in cache:
             model = self.robot.model
             data = model.createData()
