@@ -2,7 +2,8 @@
 
     python benchmarks/plan_hold_in_mujoco.py [--seconds 2] [--plan PLAN.json]
 
-Each posture of a plan (default: the iso14122 climb to rung 4 with the firm grippers) is placed
+Each posture of a plan (default: the iso14122 climb to rung 4 with the firm grippers), or with
+``--transitions`` each transition posture (a limb placed but unloaded), is placed
 in LadderClimb-v0's scene (firm grippers, no randomization) with its servos commanded to its
 joint angles and the clamps shut, and simulated for ``--seconds``. Printed per stance: the
 largest displacement [mm] of each contact's points (the plan's points on the sole or clamp) and,
@@ -43,8 +44,7 @@ def contact_points(model, data, stance):
     return points
 
 
-def hold(model, plan, index, seconds):
-    stance = plan.stances[index]
+def hold(model, plan, stance, seconds):
     data = mujoco.MjData(model)
     data.qpos[:] = planned_qpos(model, plan.joint_names, stance.q, plan.jaw_stop_rad)
     data.ctrl[:] = data.qpos[model.jnt_qposadr[model.actuator_trnid[:, 0]]]
@@ -73,6 +73,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=2.0)
     parser.add_argument("--plan", help="a plan JSON file (default: plan the iso14122 climb)")
+    parser.add_argument("--transitions", action="store_true",
+                        help="hold the transition postures instead of the stances' postures")
     args = parser.parse_args()
     jaw_stop = GRIPPER_PRESETS["firm"].jaw_stop_rad
     plan = (Plan.load(args.plan) if args.plan else
@@ -82,8 +84,9 @@ def main() -> None:
     model = env.unwrapped.model
     worst = {3: [], 4: []}
     excesses = []
-    for index, stance in enumerate(plan.stances):
-        moved, excess = hold(model, plan, index, args.seconds)
+    postures = [(i, s.transition if args.transitions else s) for i, s in enumerate(plan.stances)]
+    for index, stance in [(i, s) for i, s in postures if s is not None]:
+        moved, excess = hold(model, plan, stance, args.seconds)
         excesses.append(excess)
         worst.setdefault(len(stance.contacts), []).append(max(moved.values()))
         print(f"{index:3d} [{stance.stance}]: " + ", ".join(
