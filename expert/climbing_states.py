@@ -33,7 +33,7 @@ from expert.plan import Plan, PlannedContact, PlannedStance
 from expert.robot_model import BODY_JOINTS
 from expert.stance_contacts import qp_contact
 from expert.stance_problem import clearance_pairs
-from expert.stances import LimbContact, Stance, rung_index
+from expert.stances import LIMB_JOINT_PREFIX, LimbContact, Stance, rung_index
 from expert.tasks import ComTask, FrameOrientationTask, FramePositionTask, PostureTask
 from models.errors import ControllerError
 from models.hrp2 import spec as hrp2_spec
@@ -49,8 +49,6 @@ COLLISION_INFLUENCE_M = 0.05
 FEET_FEEDBACK_GAIN = 1e-4  # [m/(N s)]: 100 N off the plan moves the CoM 1 cm/s
 FEET_FEEDBACK_MAX_M = 0.05
 SOLE_FRAMES = {"right_foot": "r_sole", "left_foot": "l_sole"}
-LIMB_JOINT_PREFIX = {"right_foot": "RLEG_", "left_foot": "LLEG_", "right_hand": "RARM_",
-                     "left_hand": "LARM_"}
 COMPENSATION_GAIN = 3.0  # K_i / K_p of the compensated CoM and waist tasks [1/s]
 COMPENSATION_MAX_OFFSET = 0.05  # [m, rad] on the ladder
 STANDING_COMPENSATION_MAX_OFFSET = 0.1  # [m, rad] (as expert.standing's users found)
@@ -192,12 +190,9 @@ class ClimbContext:
     def refresh_collision_pairs(self) -> None:
         """Every robot geom against every ladder shape, but each contact's own geoms against
         its surface (the QP's contacts and ``exempt``, as the planner's clearance pairs)."""
-        stance = self.support()
-        geometry = self.collision.geometry
-        pairs = clearance_pairs(geometry, stance)
-        exempt = {(g, e.surface) for e in self.exempt for g in _own_geoms(e)}
-        self.collision.pairs = [(p.robot_geom, p.other_geom) for p in pairs
-                                if (p.robot_geom, p.other_geom) not in exempt]
+        pairs = clearance_pairs(self.collision.geometry, self.support(),
+                                also_touching=tuple(self.exempt))
+        self.collision.pairs = [(p.robot_geom, p.other_geom) for p in pairs]
 
     def grip(self, hand: str) -> None:
         """Shuts the clamp of ``hand`` (a limb name) on its bar, under gripper force control
@@ -257,14 +252,6 @@ def limb_chain(limb: str) -> np.ndarray:
     """Indices, in the body joints' order (``BODY_JOINTS``), of ``limb``'s chain."""
     prefix = LIMB_JOINT_PREFIX[limb]
     return np.array([i for i, name in enumerate(BODY_JOINTS) if name.startswith(prefix)])
-
-
-def _own_geoms(contact: LimbContact) -> list[str]:
-    side = contact.limb[0]
-    if contact.is_foot:
-        return [f"{side}_sole"]
-    return [f"{side}_palm", f"{side}_clamp_wall_front", f"{side}_clamp_wall_back",
-            f"{side}_clamp_jaw"]
 
 
 def _posture_com_waist(context: ClimbContext, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

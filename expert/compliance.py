@@ -29,12 +29,9 @@ MAX_TILT_CORRECTION_RAD = 0.3  # beyond this the estimate is not a compliance bu
 class ComplianceEstimator:
     """q_estimate from q_model, the measured IMU attitude and the contacts' frames."""
 
-    def __init__(self, robot: RobotModel, estimate_yaw: bool = False) -> None:
+    def __init__(self, robot: RobotModel) -> None:
         self.robot = robot
         self.imu_frame = robot.frame_id("imu")
-        # The yaw too: over the seconds a contact change lasts, the IMU's gyro-integrated yaw
-        # drifts far less than a body hanging from one hand twists.
-        self.estimate_yaw = estimate_yaw
 
     def estimate(self, imu_quaternion_wxyz: np.ndarray, contact_frames: list[str]) -> np.ndarray:
         """The estimated configuration (nq,), from the model's last update()."""
@@ -47,8 +44,7 @@ class ComplianceEstimator:
         measured = pin.Quaternion(w, x, y, z).normalized().toRotationMatrix()
         model = data.oMf[self.imu_frame].rotation
         tilt = pin.log3(measured @ model.T)  # world-frame rotation vector, model to measured
-        if not self.estimate_yaw:
-            tilt[2] = 0.0  # keep roll and pitch: a real IMU's yaw drifts
+        tilt[2] = 0.0  # keep roll and pitch: a real IMU's yaw drifts
         angle = np.linalg.norm(tilt)
         if angle > MAX_TILT_CORRECTION_RAD:
             tilt *= MAX_TILT_CORRECTION_RAD / angle

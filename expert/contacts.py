@@ -43,8 +43,6 @@ class Contact:
             no-motion constraint leaves free (the selection matrix S of the paper's eq. 2).
         free_twists: (m, 6) further free motions, as twists (v, w) of the frame [m/s, rad/s],
             LOCAL frame: a clamp turning about its bar (:func:`turning_about_bar`).
-        force_weight: the QP's weight on this contact's ||lambda||^2 beyond the global
-            regularization; raised to unload the contact before it is removed.
     """
 
     name: str
@@ -56,7 +54,6 @@ class Contact:
     n_edges: int = 4
     free_axes: tuple[int, ...] = field(default_factory=tuple)
     free_twists: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)))
-    force_weight: float = 0.0
 
     def __post_init__(self) -> None:
         if self.kind not in CONTACT_KINDS:

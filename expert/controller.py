@@ -165,9 +165,11 @@ class Controller:
             raise InvalidObservationError(f"observation fields {bad} hold NaN or infinite values")
         return fields
 
-    def step(self, observation) -> np.ndarray:
-        """One control tick: the normalized action (30,) float32 for the environment."""
-        sensed = self.parse(observation)  # checked before anything reaches the servos
+    def step(self, observation, sensed: dict[str, np.ndarray] | None = None) -> np.ndarray:
+        """One control tick: the normalized action (30,) float32 for the environment.
+        ``sensed``: ``parse(observation)`` when the caller has it already (not parsed twice)."""
+        if sensed is None:
+            sensed = self.parse(observation)  # checked before anything reaches the servos
         if self.q is None:
             self.reset_standing(observation)
         start = time.perf_counter()

@@ -63,6 +63,6 @@ class PlanExecution:
         sensed = self.controller.parse(observation)
         self.machine.tick(self.context, sensed, self.context.time_s)
         self.context.feet_force_feedback(sensed)
-        action = self.controller.step(observation)
+        action = self.controller.step(observation, sensed)
         self.context.time_s += self.controller.dt
         return action

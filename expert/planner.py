@@ -55,7 +55,7 @@ from expert.posture_generator import (
 )
 from expert.robot_model import RobotModel
 from expert.stance_problem import contact_target, stance_problem
-from expert.stances import ContactChange, LimbContact, Stance, rung_index
+from expert.stances import LIMB_JOINT_PREFIX, ContactChange, LimbContact, Stance, rung_index
 from models.errors import PlanInfeasibleError, PlanningError
 from models.ladder_spec import LadderSpec
 from models.stance_geometry import CLIMBING_REFERENCE
@@ -70,9 +70,6 @@ __all__ = [
 
 MODES = ("sequential", "global")
 HELD_TURN_RAD = 1.0  # how far a held contact may turn about its bar between two stances
-# The joints of each limb's chain, by name prefix: reset to the reference when the limb moves.
-LIMB_JOINT_PREFIX = {"right_foot": "RLEG_", "left_foot": "LLEG_", "right_hand": "RARM_",
-                     "left_hand": "LARM_"}
 
 
 @dataclass(frozen=True)
@@ -163,11 +160,10 @@ class InfeasibilityReport:
                 f"{self.status}")
 
 
-def held_target(target: ContactTarget, frame_placement: pin.SE3,
-                turn_rad: float = HELD_TURN_RAD) -> ContactTarget:
+def held_target(target: ContactTarget, frame_placement: pin.SE3) -> ContactTarget:
     """``target`` held where a stance before put its frame (``frame_placement``, world): a
     contact on a bar keeps its place along the bar but may still turn about it by up to
-    ``turn_rad`` (a clamp or a sole rocks on a round rung; the cylindrical model with its
+    ``HELD_TURN_RAD`` (a clamp or a sole rocks on a round rung; the cylindrical model with its
     slide range shut); any other contact is fixed (6 constraints)."""
     if target.model != "cylindrical":
         return ContactTarget(target.contact, "fixed", frame_placement)
@@ -177,7 +173,7 @@ def held_target(target: ContactTarget, frame_placement: pin.SE3,
         return replace(target, slide_range=(along, along))  # a sole's rock bounds hold
     # A clamp turns about its bar from where it was (a new grasp's bounds were its own).
     reference = frame_placement.rotation @ normal_to_bar_in_frame(target)
-    return replace(target, slide_range=(along, along), turn_range=(-turn_rad, turn_rad),
+    return replace(target, slide_range=(along, along), turn_range=(-HELD_TURN_RAD, HELD_TURN_RAD),
                    turn_reference=reference)
 
 
@@ -201,10 +197,9 @@ class _Context:
             for limb, prefix in LIMB_JOINT_PREFIX.items()}
 
     def problem(self, stance: Stance, fixed: dict[str, pin.SE3] | None = None,
-                released: LimbContact | None = None, banded: bool = True,
-                held_turn_rad: float = HELD_TURN_RAD) -> PostureProblem:
+                released: LimbContact | None = None, banded: bool = True) -> PostureProblem:
         """The stance's problem; the limbs of ``fixed`` held at those frame placements (a
-        contact on a bar free to turn about it by ``held_turn_rad``); the contact just
+        contact on a bar free to turn about it, :func:`held_target`); the contact just
         ``released`` exempt from clearance against its surface; the new rung contacts within
         the lateral band (``banded``) or anywhere on their side."""
         band = self.settings.lateral_band_m if banded else None
@@ -218,7 +213,7 @@ class _Context:
         problem.torque_fraction = self.settings.torque_fraction
         for index, (limb, target) in enumerate(zip(stance.contacts, problem.contacts)):
             if fixed and limb.limb in fixed:
-                problem.contacts[index] = held_target(target, fixed[limb.limb], held_turn_rad)
+                problem.contacts[index] = held_target(target, fixed[limb.limb])
         return problem
 
     def mirror_partner(self, q: np.ndarray, stance: Stance, added: LimbContact

@@ -184,13 +184,15 @@ def contact_target(ladder: LadderSpec, limb: LimbContact, jaw_stop_rad: float,
 
 def clearance_pairs(collision: CollisionGeometry, stance: Stance,
                     margin_m: float = CLEARANCE_MARGIN_M,
-                    released: LimbContact | None = None) -> list[ClearancePair]:
+                    released: LimbContact | None = None,
+                    also_touching: tuple[LimbContact, ...] = ()) -> list[ClearancePair]:
     """Every robot geom against every ladder shape, but each contact's own geoms against the
     surface it touches (the floor is no shape: the soles' heights are the contacts' rows), and
     those of the contact just ``released`` (a limb unloaded at its surface: it leaves from
-    there, the transfer is the state machine's)."""
+    there, the transfer is the state machine's) and of ``also_touching`` (limbs touching a
+    surface outside the stance: one leaving it, or coming down onto it)."""
     own: dict[str, set[str]] = {}
-    for limb in stance.contacts + ((released,) if released else ()):
+    for limb in stance.contacts + ((released,) if released else ()) + tuple(also_touching):
         geoms = _OWN_GEOMS["foot" if limb.is_foot else "hand"]
         own.setdefault(limb.surface, set()).update(g.format(s=limb.side) for g in geoms)
     return [ClearancePair(robot_geom, ladder_geom, margin_m)

@@ -29,6 +29,7 @@ __all__ = [
     "FEET",
     "HANDS",
     "LIMBS",
+    "LIMB_JOINT_PREFIX",
     "ContactChange",
     "LimbContact",
     "Stance",
@@ -39,6 +40,9 @@ __all__ = [
 FEET = ("right_foot", "left_foot")
 HANDS = ("right_hand", "left_hand")
 LIMBS = FEET + HANDS
+# The joints of each limb's chain, by name prefix (models.hrp2's joint names).
+LIMB_JOINT_PREFIX = {"right_foot": "RLEG_", "left_foot": "LLEG_", "right_hand": "RARM_",
+                     "left_hand": "LARM_"}
 FOOT_SURFACES = (FLOOR, LANDING)  # besides rungs
 HAND_SURFACES = (LEFT_STRINGER, RIGHT_STRINGER)  # besides rungs
 CHANGE_KINDS = ("add", "remove")

@@ -177,12 +177,6 @@ class WholeBodyQP:
             g[:nv] += objective.c
         H[np.arange(nv), np.arange(nv)] += self.acceleration_weight
         H[np.arange(nv, n_x), np.arange(nv, n_x)] += self.lambda_weight
-        start = nv
-        for contact in context.contacts:
-            if contact.force_weight:
-                span = np.arange(start, start + contact.n_lambda)
-                H[span, span] += contact.force_weight
-            start += contact.n_lambda
         return H, g
 
     def solve(self) -> QPSolution:
