@@ -401,11 +401,14 @@ class Load(ForceAdmittance):
 
 
 class OpenClamp(TimedState):
-    """Opens ``limb``'s clamp; done when its jaw has opened to ``open_fraction`` of the way
-    from where it was to fully open, or after ``timeout_s`` ("clamp_stuck")."""
+    """Opens ``limb``'s clamp, fully or to ``open_rad``; done when its jaw has opened to
+    ``open_fraction`` of the way from where it was to its target, or after ``timeout_s``
+    ("clamp_stuck")."""
 
-    def __init__(self, limb: str, open_fraction: float = 0.8, timeout_s: float = 1.0) -> None:
+    def __init__(self, limb: str, open_fraction: float = 0.8, timeout_s: float = 1.0,
+                 open_rad: float | None = None) -> None:
         self.limb, self.open_fraction, self.timeout_s = limb, open_fraction, timeout_s
+        self.open_target_rad = open_rad
         self.name = f"open_{limb}"
 
     def _jaw(self, context: ClimbContext, sensed: dict) -> float:
@@ -415,13 +418,19 @@ class OpenClamp(TimedState):
     def start(self, context: ClimbContext, sensed: dict) -> None:
         super().start(context, sensed)
         self.shut_rad = self._jaw(context, sensed)
-        context.controller.set_gripper(HANDS[self.limb], shut=False)
+        if self.open_target_rad is None:
+            context.controller.set_gripper(HANDS[self.limb], shut=False)
+        else:
+            context.controller.set_jaw_target(HANDS[self.limb], self.open_target_rad)
         index = {"right": 0, "left": 1}[HANDS[self.limb]]
         self.open_rad = float(context.controller.jaw_targets[index])
 
     def run(self, context: ClimbContext, sensed: dict) -> bool:
         self.tick(context)
-        travelled = (self._jaw(context, sensed) - self.shut_rad) / (self.open_rad - self.shut_rad)
+        jaw = self._jaw(context, sensed)
+        if jaw >= self.open_rad - JAW_AT_TARGET_RAD:
+            return True  # fully open (it may have been nearly open already)
+        travelled = (jaw - self.shut_rad) / (self.open_rad - self.shut_rad)
         if travelled >= self.open_fraction:
             return True
         if self.elapsed_s >= self.timeout_s:
@@ -437,6 +446,8 @@ HAND_BEHIND_LADDER_M = 0.12  # a free clamp crosses over this far behind the lad
 HAND_REACH_M = 0.005  # the model's clamp this close to its planned placement: shut it
 HAND_LATERAL_ADMITTANCE = 5e-4  # [m/(N s)]: the clamp yields sideways to the bar's push
 HAND_INSERT_TIMEOUT_S = 2.0
+JAW_CONFIRM_RAD = 0.1  # a shut jaw this close to its stop [rad] holds the bar in its cavity
+JAW_AT_TARGET_RAD = 0.05  # an opening jaw this close to its open target [rad] is open
 
 
 def approach_offset(limb: str, placement_world: np.ndarray) -> np.ndarray:
@@ -605,19 +616,56 @@ class Approach(TimedState):
 
 
 class ShutClamp(TimedState):
-    """Shuts ``limb``'s clamp and waits ``wait_s`` for the jaw to close."""
+    """Shuts ``limb``'s clamp on ``target`` (the planned contact), waits ``wait_s`` for the jaw
+    to close, and confirms the grasp: the jaw has reached its stop (the plan's
+    ``jaw_stop_rad``) within ``JAW_CONFIRM_RAD``. A jaw held further open, by the bar on the
+    lip's edge or by a jam, is "grasp_unconfirmed" (the plan execution retries it)."""
 
-    def __init__(self, limb: str, wait_s: float = 0.4) -> None:
-        self.limb, self.wait_s = limb, wait_s
+    def __init__(self, limb: str, target: PlannedContact | None = None,
+                 wait_s: float = 0.4) -> None:
+        self.limb, self.target, self.wait_s = limb, target, wait_s
         self.name = f"shut_{limb}"
 
     def start(self, context: ClimbContext, sensed: dict) -> None:
         super().start(context, sensed)
+        index = {"right": 0, "left": 1}[HANDS[self.limb]]
+        self.jaw_before_rad = float(context.controller.jaw_targets[index])  # for a retry
         context.controller.set_gripper(HANDS[self.limb], shut=True)
 
     def run(self, context: ClimbContext, sensed: dict) -> bool:
         self.tick(context)
-        return self.elapsed_s >= self.wait_s
+        if self.elapsed_s < self.wait_s:
+            return False
+        index = {"right": 0, "left": 1}[HANDS[self.limb]]
+        jaw = float(sensed["joint_position"][context.robot.gripper_servos[index]])
+        stop = context.plan.jaw_stop_rad
+        if jaw > stop + JAW_CONFIRM_RAD:
+            self._output = (f"grasp_unconfirmed: {self.limb} jaw at {jaw:.2f} rad, its stop "
+                            f"at {stop:.2f} rad")
+        return True
+
+
+class BackOff(TimedState):
+    """Draws ``limb``'s clamp back from ``target`` to its approach start (HAND_BACK_OFF_M out
+    of the bar's way) in ``duration_s``, after a grasp that did not confirm: the approach can
+    then start again. Done at the end of the motion (the next approach measures how far)."""
+
+    def __init__(self, limb: str, target: PlannedContact, duration_s: float = 1.0) -> None:
+        self.limb, self.target, self.duration_s = limb, target, duration_s
+        self.name = f"back_off_{limb}"
+
+    def start(self, context: ClimbContext, sensed: dict) -> None:
+        super().start(context, sensed)
+        self.position, _ = context.limb_task(self.limb, self.target.frame)
+        self.begin = context.frame_placement(self.target.frame).translation
+        self.end = self.target.placement_world[:3, 3] + approach_offset(
+            self.limb, self.target.placement_world)
+
+    def run(self, context: ClimbContext, sensed: dict) -> bool:
+        self.tick(context)
+        a = smoothstep(min(self.elapsed_s / self.duration_s, 1.0))
+        self.position.set_target(self.begin + a * (self.end - self.begin))
+        return self.elapsed_s >= self.duration_s
 
 
 class AddContact(State):
@@ -690,6 +738,6 @@ def change_states(plan: Plan, index: int) -> list[State]:
     # A sole is loaded with its planned force (else the real robot keeps its weight where it
     # was); a clamp is not pushed or pulled to its plan's force: it takes load as the next
     # contact to leave is unloaded, and a pull on a loose clamp would open it.
-    states.append(ShutClamp(limb) if limb in HANDS else Load(target))
+    states.append(ShutClamp(limb, target) if limb in HANDS else Load(target))
     states += [AddContact(target), ShiftPosture(after, name=f"shift_onto_{limb}")]
     return states

@@ -93,6 +93,10 @@ class Controller:
         servo = self.robot.gripper_servos[index]
         self.jaw_targets[index] = low[servo] if shut else JAW_OPEN_RAD
 
+    def set_jaw_target(self, hand: str, angle_rad: float) -> None:
+        """Sends the jaw of "right" or "left" to ``angle_rad`` (partly open, for instance)."""
+        self.jaw_targets[{"right": 0, "left": 1}[hand]] = float(angle_rad)
+
     def reset_standing(self, observation: np.ndarray) -> None:
         """Starts the model from the sensed joint angles, standing on the floor: the waist above
         the origin (the environments' start), attitude from the IMU, soles on z = 0."""

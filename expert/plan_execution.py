@@ -9,7 +9,15 @@ from collections import deque
 
 import numpy as np
 
-from expert.climbing_states import ClimbContext, SafeHold, change_states
+from expert.climbing_states import (
+    Approach,
+    BackOff,
+    ClimbContext,
+    OpenClamp,
+    SafeHold,
+    ShutClamp,
+    change_states,
+)
 from expert.controller import Controller
 from expert.fsm import DONE, State, StateMachine, StateRecord
 from expert.plan import Plan
@@ -19,18 +27,22 @@ from models.errors import ControllerError
 class PlanExecution:
     """Moves the robot from stance ``start`` of ``plan`` (where it is now) to stance ``stop``.
 
-    A primitive that fails (its output is not :data:`expert.fsm.DONE`) sends the robot to
+    A grasp that does not confirm (the shut jaw short of its stop), or a clamp's approach
+    blocked short of its bar, is retried up to ``grasp_retries`` times per grasp: re-open,
+    back off, approach again (and shut). Any other primitive that fails (its output is not
+    :data:`expert.fsm.DONE`), or a grasp out of retries, sends the robot to
     :class:`~expert.climbing_states.SafeHold`, holding its remaining contacts; ``failure``
-    then names the reason.
+    then names the reason, and ``retries`` lists the retried failures.
 
     Args:
         plan: the plan; ``start`` / ``stop``: stance indices, ``start < stop``.
         observation: the observation at the start (the robot in stance ``start``).
         controller: the controller to drive (a new one if None).
+        grasp_retries: retries of one grasp before giving up.
     """
 
     def __init__(self, plan: Plan, start: int, stop: int, observation: np.ndarray,
-                 controller: Controller | None = None) -> None:
+                 controller: Controller | None = None, grasp_retries: int = 2) -> None:
         if not 0 <= start < stop < len(plan.stances):
             raise ControllerError(f"plan execution from stance {start} to {stop}: the plan "
                                   f"has stances 0 to {len(plan.stances) - 1}, start < stop")
@@ -39,14 +51,44 @@ class PlanExecution:
         self.queue: deque[State] = deque(state for index in range(start + 1, stop + 1)
                                          for state in change_states(plan, index))
         self.failure = ""
+        self.grasp_retries = grasp_retries
+        self.retries: list[str] = []  # "state: output" of each failure retried
+        self._retries_left: dict[str, int] = {}
         self.machine = StateMachine(self._next_state)
         self.machine.begin(self.queue.popleft())
 
     def _next_state(self, state: State, output: str) -> State | None:
         if output != DONE:
-            self.failure = f"{state.name}: {output}"
-            return SafeHold(self.failure)
+            retry = self._retry(state, output)
+            if retry:
+                self.retries.append(f"{state.name}: {output}")
+                self.queue.extendleft(reversed(retry))
+            else:
+                self.failure = f"{state.name}: {output}"
+                return SafeHold(self.failure)
+        elif isinstance(state, ShutClamp):
+            self._retries_left.pop(state.limb, None)  # the grasp holds: a fresh budget next
         return self.queue.popleft() if self.queue else None
+
+    def _retry(self, state: State, output: str) -> list[State]:
+        """The states that retry a failed grasp (empty: no retry)."""
+        grasp_failed = isinstance(state, ShutClamp) and output.startswith("grasp_unconfirmed")
+        approach_blocked = (isinstance(state, Approach) and state.is_hand
+                            and output.startswith("clamp_blocked"))
+        if not (grasp_failed or approach_blocked):
+            return []
+        left = self._retries_left.get(state.limb, self.grasp_retries)
+        if left <= 0:
+            return []
+        self._retries_left[state.limb] = left - 1
+        target = state.target
+        again = [BackOff(state.limb, target), Approach(state.limb, target)]
+        if grasp_failed:
+            # Back to the jaw angle it approached with: opened wider, the lip would sweep
+            # through the bar it failed to close on.
+            return [OpenClamp(state.limb, open_rad=state.jaw_before_rad), *again,
+                    ShutClamp(state.limb, target)]
+        return again
 
     @property
     def finished(self) -> bool:

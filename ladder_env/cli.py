@@ -1,11 +1,9 @@
 """``ladder-climb``: the project's command line.
 
-    ladder-climb demo      roll out a policy on a ladder, write a video, print a summary
+    ladder-climb demo      the expert (or another policy) on a ladder: video, plot, summary
+    ladder-climb collect   record a policy's episodes as a Minari dataset
+    ladder-climb bench     evaluate a policy on a versioned suite: markdown, JSON, plots
     ladder-climb snapshot  render a picture of the robot at the ladder
-
-Until the expert exists (issues 3 to 5), ``demo`` runs the hold policy: every servo keeps the
-initial posture's target. It shows the scene and the physics (the robot standing on its
-compliant ankles, or hanging on the ladder for LadderDescend-v0), not climbing.
 """
 
 from __future__ import annotations
@@ -15,98 +13,90 @@ import json
 import os
 import pathlib
 import sys
-import tempfile
-import time
 
-import numpy as np
-
-VIDEO_FPS = 40  # one frame every 5 control steps (25 ms)
-SUMMARY_LADDER_FIELDS = ("name", "angle_deg", "n_rungs", "pitch", "first_rung_height",
-                         "clear_width", "rung_profile", "rung_diameter", "landing")
+from models.errors import LadderClimbError
 
 
 def _make_env(env_id: str, ladder: str | None, gripper: str, render: bool, camera: str,
-              width: int, height: int):
+              width: int, height: int, randomize: bool = False):
     os.environ.setdefault("MUJOCO_GL", "egl")
     import gymnasium as gym
 
     import ladder_env  # noqa: F401  (registers the environments)
 
-    kwargs = dict(gripper=gripper)
+    kwargs = dict(randomize=randomize)
     if ladder is not None:
         kwargs["ladder"] = ladder
+    if gripper is not None:
+        kwargs["gripper"] = gripper
     if render:
         kwargs.update(render_mode="rgb_array", camera_name=camera, width=width, height=height)
     return gym.make(env_id, **kwargs)
 
 
-def _write_atomically(path: pathlib.Path, write) -> None:
-    """Writes through a temporary file in the same folder, renamed at the end: an interrupted
-    run leaves no half-written file."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}-", suffix=path.suffix)
-    os.close(fd)
-    try:
-        write(pathlib.Path(tmp))
-        os.chmod(tmp, 0o644)  # mkstemp makes it private
-        os.replace(tmp, path)
-    except BaseException:
-        pathlib.Path(tmp).unlink(missing_ok=True)
-        raise
+def demo(args: argparse.Namespace) -> int:
+    from ladder_env.demo import SUMMARY_LADDER_FIELDS, run_demo, summary_text, write_summary
+    from ladder_env.policies import load_policy
 
-
-def demo(args: argparse.Namespace) -> dict:
-    import imageio.v2 as imageio
-    from tqdm import tqdm
-
+    out = pathlib.Path(args.out)
     env = _make_env(args.env, args.ladder, args.gripper, render=not args.no_video,
-                    camera=args.camera, width=args.width, height=args.height)
-    obs, info = env.reset(seed=args.seed)
-    hold = env.unwrapped.action_mapping.to_action(env.unwrapped.data.ctrl.copy())
-    n_steps = int(round(args.seconds / env.unwrapped.dt))
-    frame_every = max(1, int(round(1.0 / (VIDEO_FPS * env.unwrapped.dt))))
-    frames, total_reward, start = [], 0.0, time.perf_counter()
-    terminated = truncated = False
-    step = 0
-    for step in tqdm(range(1, n_steps + 1), desc=f"{args.env} (hold policy)", unit="step",
-                     disable=args.quiet):
-        obs, reward, terminated, truncated, info = env.step(hold)
-        total_reward += reward
-        if not args.no_video and step % frame_every == 0:
-            frames.append(env.render())
-        if terminated or truncated:
-            break
-    wall_s = time.perf_counter() - start
-    summary = {
-        "env": args.env,
-        "policy": "hold (the expert is not built yet)",
-        "ladder": {key: value for key, value in info["ladder"].to_dict().items()
-                   if key in SUMMARY_LADDER_FIELDS},
-        "gripper": args.gripper,
-        "seed": args.seed,
-        "steps": step,
-        "simulated_s": round(step * env.unwrapped.dt, 3),
-        "wall_s": round(wall_s, 3),
-        "terminated": bool(terminated),
-        "truncated": bool(truncated),
-        "success": bool(info["is_success"]),
-        "failure": info["failure"],
-        "return": round(total_reward, 3),
-        "highest_rung": info["highest_rung"],
-        "contacts": {k: list(v) for k, v in info["contacts"].items()},
-        "grasping": info["grasping"],
-        "waist_height_m": round(float(env.unwrapped.data.qpos[2]), 4),
-    }
-    if not args.no_video and frames:
-        out = pathlib.Path(args.out)
-        _write_atomically(out, lambda tmp: imageio.mimsave(tmp, frames, fps=VIDEO_FPS))
-        summary["video"] = str(out)
+                    camera=args.camera, width=args.width, height=args.height,
+                    randomize=args.randomize)
+    if args.seconds is not None:
+        from gymnasium.wrappers import TimeLimit
+
+        env = TimeLimit(env, max(1, int(round(args.seconds / env.unwrapped.dt))))
+    policy = load_policy(args.policy, env)
+    video = None if args.no_video else out / "demo.mp4"
+    plot = out / "demo.png"
+    result, trace = run_demo(env, policy, args.seed, video=video, plot=plot,
+                             progress=not args.quiet)
     env.close()
-    return summary
+    files = {"plot": str(plot)} | ({"video": str(video)} if video else {})
+    files["summary"] = str(out / "summary.json")
+    summary = dict(env=args.env, policy=args.policy,
+                   gripper=env.unwrapped.options.gripper_preset.name, seed=args.seed,
+                   ladder={k: v for k, v in result.ladder.items() if k in SUMMARY_LADDER_FIELDS},
+                   result=result.to_dict() | {"ladder": None}, states=trace.states, files=files)
+    write_summary(summary, out / "summary.json")
+    print(summary_text(summary))
+    return 0
 
 
-def snapshot(args: argparse.Namespace) -> dict:
+def collect(args: argparse.Namespace) -> int:
+    from ladder_env.datasets import collect as collect_dataset
+
+    options = dict(randomize=args.randomize)
+    if args.ladder is not None:
+        options["ladder"] = args.ladder
+    if args.gripper is not None:
+        options["gripper"] = args.gripper
+    summary = collect_dataset(args.env, args.episodes, args.out, policy=args.policy,
+                              env_options=options, seed=args.seed, workers=args.workers,
+                              only_successful=args.only_successful, progress=not args.quiet,
+                              author=args.author)
+    print(json.dumps(summary, indent=1))
+    return 0
+
+
+def bench(args: argparse.Namespace) -> int:
+    from ladder_env.benchmark import evaluate, markdown_table, write_report
+    from ladder_env.suites import get_suite
+
+    suite = get_suite(args.suite)
+    report = evaluate(args.policy, suite, args.episodes, max_steps=args.max_steps,
+                      workers=args.workers, plan_cache_dir=args.plan_cache,
+                      progress=not args.quiet)
+    paths = write_report(report, pathlib.Path(args.out))
+    print(markdown_table(report))
+    print("\n".join(f"{kind}: {path}" for kind, path in paths.items()))
+    return 0
+
+
+def snapshot(args: argparse.Namespace) -> int:
     import imageio.v2 as imageio
+
+    from ladder_env.files import write_atomically
 
     env = _make_env(args.env, args.ladder, args.gripper, render=True, camera=args.camera,
                     width=args.width, height=args.height)
@@ -116,47 +106,98 @@ def snapshot(args: argparse.Namespace) -> dict:
         env.step(hold)
     image = env.render()
     out = pathlib.Path(args.out)
-    _write_atomically(out, lambda tmp: imageio.imwrite(tmp, image))
+    write_atomically(out, lambda tmp: imageio.imwrite(tmp, image))
     env.close()
-    return {"env": args.env, "image": str(out), "size": list(image.shape)}
+    print(json.dumps({"env": args.env, "image": str(out), "size": list(image.shape)}))
+    return 0
 
 
-def _common(parser: argparse.ArgumentParser, out: str) -> None:
+def _positive(kind):
+    def parse(text: str):
+        value = kind(text)
+        if not value > 0:
+            raise argparse.ArgumentTypeError(f"must be > 0, got {text}")
+        return value
+    return parse
+
+
+def _environment(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--env", default="LadderClimb-v0", help="registered environment id")
     parser.add_argument("--ladder", default=None, help="ladder preset (default: the env's)")
-    parser.add_argument("--gripper", default="hrp2_2014", help="hrp2_2014 or firm")
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--gripper", default=None,
+                        help="hrp2_2014 or firm (default: the env's, hrp2_2014)")
+    parser.add_argument("--randomize", action="store_true", help="randomize=True")
+    parser.add_argument("--seed", type=int, default=0, help="the (first) reset seed")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def _camera(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--camera", default="side", help="side, front, back or track")
-    parser.add_argument("--width", type=int, default=640)
-    parser.add_argument("--height", type=int, default=480)
-    parser.add_argument("--out", default=out, help="output file")
+    parser.add_argument("--width", type=_positive(int), default=640)
+    parser.add_argument("--height", type=_positive(int), default=480)
+
+
+POLICY_HELP = "expert, hold, random, a stable-baselines3 .zip file, or module:factory"
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="ladder-climb", description=__doc__.split("\n\n")[0])
     commands = parser.add_subparsers(dest="command", required=True)
-    demo_parser = commands.add_parser("demo", help="roll out on a ladder, write a video")
-    _common(demo_parser, "out/demo.mp4")
-    demo_parser.add_argument("--seconds", type=float, default=3.0, help="simulated time [s]")
+
+    demo_parser = commands.add_parser("demo", help="a policy on a ladder: video, plot, summary")
+    _environment(demo_parser)
+    _camera(demo_parser)
+    demo_parser.add_argument("--policy", default="expert", help=POLICY_HELP)
+    demo_parser.add_argument("--seconds", type=_positive(float), default=None,
+                             help="cut the episode after this simulated time [s]")
     demo_parser.add_argument("--no-video", action="store_true", help="skip rendering")
-    demo_parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    demo_parser.add_argument("--out", default="out/demo", help="output folder")
     demo_parser.set_defaults(run=demo)
+
+    collect_parser = commands.add_parser("collect", help="record episodes as a Minari dataset")
+    _environment(collect_parser)
+    collect_parser.add_argument("--policy", default="expert", help=POLICY_HELP)
+    collect_parser.add_argument("--episodes", type=_positive(int), required=True)
+    collect_parser.add_argument("--workers", type=_positive(int), default=1,
+                                help="processes recording in parallel")
+    collect_parser.add_argument("--only-successful", action="store_true",
+                                help="keep the successful episodes only")
+    collect_parser.add_argument("--author", default=None, help="the dataset's author")
+    collect_parser.add_argument("--out", required=True, help="the dataset's folder")
+    collect_parser.set_defaults(run=collect)
+
+    bench_parser = commands.add_parser("bench", help="evaluate a policy on a suite")
+    bench_parser.add_argument("--policy", default="expert", help=POLICY_HELP)
+    bench_parser.add_argument("--suite", default="smoke-v0", help="a suite of ladder_env.suites")
+    bench_parser.add_argument("--episodes", type=_positive(int), default=1,
+                              help="episodes (seeds) per condition")
+    bench_parser.add_argument("--max-steps", type=_positive(int), default=None,
+                              help="cut every episode after this many steps")
+    bench_parser.add_argument("--workers", type=_positive(int), default=1,
+                              help="processes running episodes in parallel")
+    bench_parser.add_argument("--plan-cache", default=None,
+                              help="folder keeping the expert's plans (shared, reused)")
+    bench_parser.add_argument("--out", default="out/bench", help="output folder")
+    bench_parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    bench_parser.set_defaults(run=bench)
+
     snap_parser = commands.add_parser("snapshot", help="render a picture of the scene")
-    _common(snap_parser, "out/snapshot.png")
+    _environment(snap_parser)
+    _camera(snap_parser)
     snap_parser.add_argument("--settle-s", type=float, default=0.5,
                              help="simulated time [s] before the picture")
+    snap_parser.add_argument("--out", default="out/snapshot.png", help="output file")
     snap_parser.set_defaults(run=snapshot)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    if getattr(args, "seconds", 1.0) <= 0:
-        print(f"ladder-climb: --seconds must be > 0, got {args.seconds}", file=sys.stderr)
+    try:
+        return args.run(args)
+    except LadderClimbError as error:
+        print(f"ladder-climb {args.command}: {error}", file=sys.stderr)
         return 2
-    summary = args.run(args)
-    print(json.dumps(summary, indent=2, default=lambda o: np.asarray(o).tolist()))
-    return 0
 
 
 if __name__ == "__main__":

@@ -1,0 +1,205 @@
+"""The expert as a policy of the suite: ``ExpertPolicy(env)``, then ``reset(obs, info)`` and
+``act(obs) -> action`` each step.
+
+At reset it plans from the known ladder (``info["ladder"]``, the model the robot's operators
+have) and the known gripper preset, then runs closed loop on observations only: the climbing
+states (:mod:`expert.plan_execution`) beside the whole-body QP. It never reads the simulator's
+state.
+
+:data:`EXPERT_CONFIGS` maps every registered environment id to how the expert solves it.
+Plans are cached per (ladder, gripper, configuration): an evaluation over the same ladder plans
+once.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from expert.plan import Plan
+from expert.plan_execution import PlanExecution
+from expert.planner import PlannerSettings, plan_climb
+from expert.robot_model import RobotModel
+from models.errors import ControllerError, PlanningError
+from models.ladder_spec import LadderSpec
+
+ALLOWED_DIRECTIONS = ("up", "down")
+
+
+@dataclass(frozen=True)
+class ExpertConfig:
+    """How the expert solves one environment.
+
+    Attributes:
+        direction: "up" (climb from the floor) or "down" (the reverse plan, to the floor).
+        to_landing: the plan ends on the ladder's landing (the hands still on the rungs).
+        pattern: the climbing pattern's name (None: the ladder's default pattern).
+        planner: the planner's settings.
+    """
+
+    direction: str = "up"
+    to_landing: bool = False
+    pattern: str | None = None
+    planner: PlannerSettings = field(default_factory=PlannerSettings)
+
+    def __post_init__(self) -> None:
+        if self.direction not in ALLOWED_DIRECTIONS:
+            raise ControllerError(f"expert direction {self.direction!r}; allowed: "
+                                  f"{ALLOWED_DIRECTIONS}")
+
+
+# Every registered id (ladder_env.ENV_IDS); the target rung comes from the environment's task.
+EXPERT_CONFIGS: dict[str, ExpertConfig] = {
+    "LadderClimb-v0": ExpertConfig(),
+    "LadderMount-v0": ExpertConfig(),
+    "LadderDescend-v0": ExpertConfig(direction="down"),
+    "LadderToScaffold-v0": ExpertConfig(to_landing=True),
+    "InclinedLadderClimb-v0": ExpertConfig(to_landing=True),
+}
+
+
+def expert_config(env_id: str) -> ExpertConfig:
+    """The expert's configuration for a registered environment id."""
+    try:
+        return EXPERT_CONFIGS[env_id]
+    except KeyError:
+        raise ControllerError(f"no expert configuration for environment {env_id!r}; "
+                              f"known: {sorted(EXPERT_CONFIGS)}") from None
+
+
+class PlanCache:
+    """Plans by (ladder, jaw stop, target, configuration), in memory and optionally as JSON
+    files in ``directory`` (shared by processes: each file is written atomically)."""
+
+    def __init__(self, directory: str | Path | None = None) -> None:
+        self.directory = Path(directory) if directory is not None else None
+        self._plans: dict[str, Plan] = {}
+        self.hits = 0
+        self.misses = 0
+
+    @staticmethod
+    def key(ladder: LadderSpec, jaw_stop_rad: float, target_rung: int,
+            config: ExpertConfig) -> str:
+        description = dict(ladder=ladder.to_dict(), jaw_stop_rad=float(jaw_stop_rad),
+                           target_rung=int(target_rung),
+                           config=dataclasses.asdict(config))
+        text = json.dumps(description, sort_keys=True, default=str)
+        return hashlib.sha256(text.encode()).hexdigest()[:24]
+
+    def get(self, key: str) -> Plan | None:
+        if key in self._plans:
+            self.hits += 1
+            return self._plans[key]
+        if self.directory is not None and (self.directory / f"{key}.json").exists():
+            self._plans[key] = Plan.load(self.directory / f"{key}.json")
+            self.hits += 1
+            return self._plans[key]
+        self.misses += 1
+        return None
+
+    def put(self, key: str, plan: Plan) -> None:
+        self._plans[key] = plan
+        if self.directory is not None:
+            plan.save(self.directory / f"{key}.json")
+
+
+class ExpertPolicy:
+    """The seed paper's expert driving an environment of the suite.
+
+    Args:
+        env: a suite environment (wrapped or not): the expert takes from it what the robot's
+            operators know, its task, its nominal gripper preset and, at each reset, the ladder
+            model in ``info["ladder"]``.
+        config: how to solve it (default: :data:`EXPERT_CONFIGS` for the env's id).
+        plan_cache: plans shared between policies (default: a private in-memory cache).
+
+    Raises:
+        ControllerError: an environment without a registered id and no ``config``.
+    """
+
+    def __init__(self, env: Any, config: ExpertConfig | None = None,
+                 plan_cache: PlanCache | None = None) -> None:
+        unwrapped = env.unwrapped
+        spec_id = env.spec.id if env.spec is not None else None
+        if config is None:
+            if spec_id is None:
+                raise ControllerError("ExpertPolicy: the environment has no registered id; "
+                                      "pass config=ExpertConfig(...)")
+            config = expert_config(spec_id)
+        self.env_id = spec_id
+        self.config = config
+        self.task = unwrapped.task
+        self.jaw_stop_rad = float(unwrapped.options.gripper_preset.jaw_stop_rad)
+        self.action_space = env.action_space
+        self.plan_cache = plan_cache if plan_cache is not None else PlanCache()
+        self.plan: Plan | None = None
+        self.execution: PlanExecution | None = None
+        self._robot = RobotModel.load()
+
+    # -- planning -----------------------------------------------------------------------------
+    def plan_for(self, ladder: LadderSpec) -> Plan:
+        """The plan of this environment's task on ``ladder`` (from the cache if planned)."""
+        target = self.task.target_level(ladder)
+        key = PlanCache.key(ladder, self.jaw_stop_rad, target, self.config)
+        plan = self.plan_cache.get(key)
+        if plan is None:
+            plan = self._plan(ladder, target)
+            self.plan_cache.put(key, plan)
+        return plan
+
+    def _plan(self, ladder: LadderSpec, target_level: int) -> Plan:
+        config = self.config
+        if config.direction == "down":
+            # LadderDescend-v0 starts with the feet staggered on two rungs, a stance the climbing
+            # patterns' sequences never pass through: the reverse of a climb starts elsewhere.
+            raise PlanningError(
+                "the expert cannot plan LadderDescend-v0 yet: its start stance (feet staggered "
+                "on two rungs) is on no climbing pattern's sequence, so the reverse plan of a "
+                "climb does not start where the robot is")
+        to_landing = config.to_landing and ladder.landing
+        if target_level > ladder.n_rungs and not to_landing:
+            raise PlanningError(f"the task's target level {target_level} is the landing; "
+                                f"ExpertConfig.to_landing is False")
+        target_rung = None if to_landing else target_level
+        # The environments start standing at half-sitting with the waist above the origin:
+        # the plan's first stance holds the soles there.
+        q_start = self._robot.half_sitting() if config.direction == "up" else None
+        return plan_climb(ladder, jaw_stop_rad=self.jaw_stop_rad, direction=config.direction,
+                          pattern=config.pattern, target_rung=target_rung,
+                          to_landing=bool(to_landing), settings=config.planner,
+                          q_start=q_start)
+
+    # -- the policy interface -----------------------------------------------------------------
+    def reset(self, observation: np.ndarray, info: dict) -> None:
+        """Plans for the episode's ladder and starts the plan's execution from its first
+        stance (where every environment of the suite starts)."""
+        self.plan = self.plan_for(info["ladder"])
+        self.execution = PlanExecution(self.plan, 0, len(self.plan.stances) - 1, observation)
+
+    def act(self, observation: np.ndarray) -> np.ndarray:
+        """The action for ``observation`` (float32, in the environment's action space)."""
+        if self.execution is None:
+            raise ControllerError("ExpertPolicy.act before reset(observation, info)")
+        action = self.execution.act(observation)
+        return np.asarray(action, dtype=self.action_space.dtype)
+
+    __call__ = act
+
+    @property
+    def state_name(self) -> str:
+        """The climbing state running now ("" before reset, "finished" after the plan)."""
+        if self.execution is None:
+            return ""
+        machine = self.execution.machine
+        return "finished" if machine.finished else machine.current.name
+
+    @property
+    def failure(self) -> str:
+        """Why the expert stopped in a safe hold ("" while it goes on)."""
+        return self.execution.failure if self.execution is not None else ""

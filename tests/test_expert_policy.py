@@ -1,0 +1,122 @@
+"""The expert as a policy of the suite (expert.policy.ExpertPolicy): its configuration map,
+its plan cache, bit-for-bit determinism, and the climbing states' recovery from a grasp that
+does not confirm (a jammed jaw the test provokes), in MuJoCo through LadderMount-v0."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import ladder_env
+from expert.policy import EXPERT_CONFIGS, ExpertConfig, ExpertPolicy, PlanCache, expert_config
+from models.errors import ControllerError
+
+JAM_S = 1.0  # the jaw stays where it is this long after the first shut command
+
+
+class JammedJaw(gym.Wrapper):
+    """The right clamp's jaw jams once: the first time the policy shuts it, the servo keeps
+    its previous target for JAM_S (as a jaw blocked by dirt, or by the bar on the lip's edge,
+    would stay open)."""
+
+    def __init__(self, env: gym.Env) -> None:
+        super().__init__(env)
+        self.jaw = env.unwrapped.model.actuator("RARM_JOINT6").id
+        self.jam_until_s = None
+        self.previous = None
+        self.jammed_steps = 0
+
+    def reset(self, **kwargs):
+        self.jam_until_s, self.previous, self.jammed_steps = None, None, 0
+        return self.env.reset(**kwargs)
+
+    def step(self, action):
+        action = np.array(action, copy=True)
+        t = self.env.unwrapped.data.time
+        shutting = action[self.jaw] < -0.9  # the shut command: the range's low end
+        if shutting and self.jam_until_s is None:
+            self.jam_until_s = t + JAM_S
+        if self.jam_until_s is not None and t < self.jam_until_s and self.previous is not None:
+            action[self.jaw] = self.previous
+            self.jammed_steps += 1
+        elif not shutting:
+            self.previous = action[self.jaw]
+        return self.env.step(action)
+
+
+def test_every_registered_environment_has_an_expert_configuration():
+    assert set(EXPERT_CONFIGS) == set(ladder_env.ENV_IDS)
+    assert expert_config("LadderDescend-v0").direction == "down"
+    with pytest.raises(ControllerError, match="no expert configuration for environment 'X-v0'"):
+        expert_config("X-v0")
+    with pytest.raises(ControllerError, match="direction 'sideways'"):
+        ExpertConfig(direction="sideways")
+
+
+def test_expert_plans_once_per_ladder_and_needs_a_reset_first():
+    env = gym.make("LadderMount-v0", gripper="firm")
+    cache = PlanCache()
+    policy = ExpertPolicy(env, plan_cache=cache)
+    obs, info = env.reset(seed=0)
+    with pytest.raises(ControllerError, match="before reset"):
+        policy.act(obs)
+    policy.reset(obs, info)
+    first = policy.plan
+    assert [len(s.stance.contacts) for s in first.stances][:3] == [2, 3, 4]
+    obs, info = env.reset(seed=1)
+    ExpertPolicy(env, plan_cache=cache).reset(obs, info)  # another policy, the same cache
+    policy.reset(obs, info)
+    assert policy.plan is first and (cache.hits, cache.misses) == (2, 1)
+    action = policy.act(obs)
+    assert action.dtype == np.float32 and env.action_space.contains(action)
+    env.close()
+
+
+def test_expert_rollout_is_bit_for_bit_deterministic():
+    def actions(seed: int) -> np.ndarray:
+        env = gym.make("LadderMount-v0", gripper="firm")
+        policy = ExpertPolicy(env)
+        obs, info = env.reset(seed=seed)
+        policy.reset(obs, info)
+        taken = []
+        for _ in range(300):
+            taken.append(policy.act(obs))
+            obs, *_ = env.step(taken[-1])
+        env.close()
+        return np.array(taken)
+
+    first = actions(0)
+    np.testing.assert_array_equal(first, actions(0))
+    assert np.ptp(first, axis=0).max() > 0.01  # the expert moves: not a held posture
+
+
+def test_expert_retries_a_grasp_that_does_not_confirm():
+    env = JammedJaw(gym.make("LadderMount-v0", gripper="firm"))
+    policy = ExpertPolicy(env)
+    obs, info = env.reset(seed=0)
+    policy.reset(obs, info)
+    execution = policy.execution
+    grasped_at = None
+    for _ in range(4000):
+        obs, _, terminated, truncated, info = env.step(policy.act(obs))
+        if terminated or truncated or policy.failure:
+            break
+        if policy.state_name == "transfer_left_hand":  # the right grasp is done
+            grasped_at = info["time"]
+            break
+    names = [record.name for record in execution.log]
+    assert env.jammed_steps > 0
+    assert policy.failure == "", policy.failure
+    assert grasped_at is not None, names
+    assert len(execution.retries) == 1
+    assert execution.retries[0].startswith("shut_right_hand: grasp_unconfirmed")
+    retried = names[names.index("shut_right_hand"):]
+    assert retried[:5] == ["shut_right_hand", "open_right_hand", "back_off_right_hand",
+                           "approach_right_hand", "shut_right_hand"]
+    assert "add_right_hand" in names and "shift_onto_right_hand" in names
+    # The retried grasp holds the rung, the jaw at its stop.
+    assert info["grasping"]["right_hand"] == "rung_4"
+    servo = execution.controller.robot.gripper_servos[0]
+    assert obs[servo] < policy.plan.jaw_stop_rad + 0.1
+    env.close()
