@@ -56,7 +56,7 @@ from expert.posture_generator import (
 from expert.robot_model import RobotModel
 from expert.stance_problem import contact_target, stance_problem
 from expert.stances import LIMB_JOINT_PREFIX, ContactChange, LimbContact, Stance, rung_index
-from models.errors import PlanInfeasibleError, PlanningError
+from models.errors import PlanInfeasibleError, PlanningBudgetError, PlanningError
 from models.ladder_spec import LadderSpec
 from models.stance_geometry import CLIMBING_REFERENCE
 
@@ -106,6 +106,10 @@ class PlannerSettings:
         torque_fraction: the fraction of the effort limits a planned posture's static torques
             may use (``PostureProblem.torque_fraction``): the rest is the margin the robot's
             controller needs for what the rigid model misses.
+        max_total_iterations: the planning run's budget of SQP iterations (a global repair's
+            times its stances): the one-by-one pass with every strategy, attempt and repair,
+            and the transitions; the global mode's improvement is not counted (None: no limit). Counted, not timed, so a budget stops the same
+            search at the same place on every run.
     """
 
     weights: PostureWeights = field(default_factory=PostureWeights)
@@ -118,6 +122,7 @@ class PlannerSettings:
     global_window: int = 3
     global_max_iterations: int = 60
     torque_fraction: float = 0.75
+    max_total_iterations: int | None = None
 
     def __post_init__(self) -> None:
         if self.max_iterations < 1 or self.global_max_iterations < 1:
@@ -130,6 +135,9 @@ class PlannerSettings:
             raise PlanningError(f"tolerance {self.tolerance} must be > 0")
         if not 0.0 < self.torque_fraction <= 1.0:
             raise PlanningError(f"torque_fraction {self.torque_fraction} must be in (0, 1]")
+        if self.max_total_iterations is not None and self.max_total_iterations < 1:
+            raise PlanningError(f"max_total_iterations {self.max_total_iterations} must be "
+                                ">= 1 or None")
 
 
 @dataclass(frozen=True)
@@ -195,6 +203,18 @@ class _Context:
             limb: [model.idx_qs[j] for j in range(2, model.njoints)
                    if model.names[j].startswith(prefix)]
             for limb, prefix in LIMB_JOINT_PREFIX.items()}
+        self.iterations = 0  # SQP iterations spent by this run
+
+    def spend(self, result, where: str, stances: int = 1):
+        """Counts ``result``'s iterations (times the ``stances`` a global solve holds) against
+        the budget; returns ``result``."""
+        self.iterations += result.iterations * stances
+        budget = self.settings.max_total_iterations
+        if budget is not None and self.iterations > budget:
+            raise PlanningBudgetError(
+                f"planning stopped at {where}: {self.iterations} SQP iterations spent, over "
+                f"the budget of {budget} (PlannerSettings.max_total_iterations)")
+        return result
 
     def problem(self, stance: Stance, fixed: dict[str, pin.SE3] | None = None,
                 released: LimbContact | None = None, banded: bool = True) -> PostureProblem:
@@ -303,9 +323,9 @@ def _solve_sequential(ctx: _Context, stances: list[Stance], q_start: np.ndarray 
         problem = ctx.problem(stance, fixed, released)
         inits.append(problem.q_ref)
         best = None
-        for q_init in _initial_guesses(problem, inits):
+        for q_init in _initial_guesses(ctx, problem, inits, f"stance {index}"):
             q_init, lambda_init = q_init if isinstance(q_init, tuple) else (q_init, None)
-            result = generate_posture(problem, q_init, lambda_init)
+            result = ctx.spend(generate_posture(problem, q_init, lambda_init), f"stance {index}")
             if result.converged:
                 best = result
                 break
@@ -361,7 +381,8 @@ def _solve_transition(ctx: _Context, stances: list[Stance],
     best = None
     for q_init in inits:
         q_init, lambda_init = q_init if isinstance(q_init, tuple) else (q_init, None)
-        result = generate_posture(problem, q_init, lambda_init)
+        result = ctx.spend(generate_posture(problem, q_init, lambda_init),
+                           f"the transition into stance {index}")
         if result.converged:
             return union, problem, result
         if best is None or _badness(result) < _badness(best):
@@ -408,7 +429,8 @@ def _repair(ctx: _Context, stances: list[Stance],
         problems = _window_problems(ctx, stances, solved, start, index + 1,
                                     ctx.settings.global_max_iterations)
         q_inits = [solved[i][1].q for i in range(start, index)] + [q_failed]
-        result = generate_postures(problems, None, q_inits)
+        result = ctx.spend(generate_postures(problems, None, q_inits),
+                           f"the repair of stance {index}", stances=len(problems))
         if result.converged:
             del solved[start:]
             solved.extend(zip(problems, result.stances))
@@ -471,14 +493,15 @@ def _carried_up(ladder: LadderSpec, problem: PostureProblem, result: PostureResu
     return q, lam
 
 
-def _initial_guesses(problem: PostureProblem, inits: list[np.ndarray]):
+def _initial_guesses(ctx: _Context, problem: PostureProblem, inits: list[np.ndarray],
+                     where: str):
     """The guesses to start ``problem`` from, lazily: each of ``inits``, then the first of
     them carried to the contacts without clearances (the clearance rows can hold a limb
     behind a rung on its way to the next one; from the contacts, they push it out)."""
     yield from inits
     free = replace(problem, clearance_pairs=[])
     first = inits[0][0] if isinstance(inits[0], tuple) else inits[0]
-    result = generate_posture(free, first)
+    result = ctx.spend(generate_posture(free, first), where)
     if result.residuals.get("equilibrium", np.inf) < 1.0:
         yield result.q
 

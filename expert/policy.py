@@ -30,6 +30,7 @@ from models.errors import ControllerError, PlanningError
 from models.ladder_spec import LadderSpec
 
 ALLOWED_DIRECTIONS = ("up", "down")
+EXPERT_PLANNING_BUDGET = 5000  # SQP iterations per plan
 
 
 @dataclass(frozen=True)
@@ -40,13 +41,16 @@ class ExpertConfig:
         direction: "up" (climb from the floor) or "down" (the reverse plan, to the floor).
         to_landing: the plan ends on the ladder's landing (the hands still on the rungs).
         pattern: the climbing pattern's name (None: the ladder's default pattern).
-        planner: the planner's settings.
+        planner: the planner's settings. The default budget of SQP iterations stops a ladder
+            the planner cannot do in minutes, not the hours a full search may take (a plan of
+            the iso14122 climb to rung 6 takes about 800 iterations).
     """
 
     direction: str = "up"
     to_landing: bool = False
     pattern: str | None = None
-    planner: PlannerSettings = field(default_factory=PlannerSettings)
+    planner: PlannerSettings = field(
+        default_factory=lambda: PlannerSettings(max_total_iterations=EXPERT_PLANNING_BUDGET))
 
     def __post_init__(self) -> None:
         if self.direction not in ALLOWED_DIRECTIONS:

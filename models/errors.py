@@ -52,3 +52,8 @@ class PlanInfeasibleError(LadderClimbError):
     def __init__(self, report) -> None:
         super().__init__(str(report))
         self.report = report
+
+
+class PlanningBudgetError(LadderClimbError):
+    """The planner spent its budget of SQP iterations (``PlannerSettings.max_total_iterations``)
+    before finding a plan: a ladder it may not solve at all, stopped in bounded time."""

@@ -120,3 +120,24 @@ def test_expert_retries_a_grasp_that_does_not_confirm():
     servo = execution.controller.robot.gripper_servos[0]
     assert obs[servo] < policy.plan.jaw_stop_rad + 0.1
     env.close()
+
+
+def test_expert_demonstrations_record_its_states_and_replay_exactly(tmp_path):
+    from ladder_env.datasets import collect, load_dataset
+
+    summary = collect("LadderMount-v0", 1, tmp_path / "mount-expert", policy="expert",
+                      env_options=dict(gripper="firm"), seed=5, progress=False)
+    assert summary["kept"] == 1
+    dataset = load_dataset(tmp_path / "mount-expert")
+    episode = next(dataset.iterate_episodes())
+    states = [s.decode() for s in episode.infos["policy_state"]]
+    first_seen = list(dict.fromkeys(s for s in states if s))
+    assert first_seen[:5] == ["transfer_right_hand", "approach_right_hand", "shut_right_hand",
+                              "add_right_hand", "shift_onto_right_hand"]
+    env = dataset.recover_environment()
+    obs, _ = env.reset(seed=5)
+    np.testing.assert_array_equal(obs, episode.observations[0])
+    for step, action in enumerate(episode.actions):
+        obs, *_ = env.step(action)
+        np.testing.assert_array_equal(obs, episode.observations[step + 1])
+    env.close()

@@ -13,7 +13,12 @@ from expert.plan_checker import check_plan
 from expert.planner import PlannerSettings, Strategy, plan_climb, plan_stances
 from expert.robot_model import RobotModel
 from expert.stances import Stance
-from models.errors import InvalidLadderSpecError, PlanInfeasibleError, PlanningError
+from models.errors import (
+    InvalidLadderSpecError,
+    PlanInfeasibleError,
+    PlanningBudgetError,
+    PlanningError,
+)
 from models.hrp2 import GRIPPER_PRESETS
 from models.ladder_spec import ladder_preset
 
@@ -150,6 +155,21 @@ def test_unreachable_rung_is_reported(robot):
     assert report.constraint == "contact:right_hand"
     assert report.value > 0.1  # rung 9 is 2.4 m up: the hand stays far short of it
     assert "stance 1" in str(caught.value) and "add right_hand on rung_9" in str(caught.value)
+
+
+def test_the_iteration_budget_stops_a_search_the_same_way_every_time(robot):
+    start = Stance.of(right_foot="floor", left_foot="floor")
+    stances = user_sequence(start, [("add", "right_hand", "rung_9")], ISO)
+    settings = PlannerSettings(max_iterations=40, strategies=(Strategy(None, False),),
+                               max_total_iterations=25)
+    messages = []
+    for _ in range(2):
+        with pytest.raises(PlanningBudgetError, match="over the budget of 25") as caught:
+            plan_stances(ISO, stances, jaw_stop_rad=JAW_STOP, settings=settings, robot=robot)
+        messages.append(str(caught.value))
+    assert "stance 1" in messages[0] and messages[0] == messages[1]
+    with pytest.raises(PlanningError, match="max_total_iterations 0"):
+        PlannerSettings(max_total_iterations=0)
 
 
 def test_impossible_ladders_and_bad_input_are_refused():
