@@ -17,6 +17,7 @@ from ladder_env.policies import Policy
 from models.errors import LadderClimbError
 
 HANDS = ("right_hand", "left_hand")
+GRASP_LOSS_MIN_S = 0.1  # a grasp gone this long (the clamp still shut) is lost, not flickering
 FEET = ("right_foot", "left_foot")
 
 
@@ -58,7 +59,8 @@ class EpisodeResult:
             rung i; the last known one while a foot is in the air).
         rungs_climbed: levels the feet gained (descending: lost), at least 0.
         seconds_per_rung: simulated seconds per rung climbed (None without a rung).
-        grasp_losses: grasps that ended while their clamp was commanded shut.
+        grasp_losses: grasps that ended while their clamp was commanded shut, for at least
+            GRASP_LOSS_MIN_S (a bar moving in the clamp's gap may leave the cavity for a tick).
         servo_offs: servos the protection switched off.
         peak_torque_fraction: the largest |torque| / limit of any body joint (clamps aside).
         energy_j: mechanical work of the servos, the integral of sum |tau qdot| [J].
@@ -134,7 +136,8 @@ def run_episode(env, policy: Policy, seed: int | None, *, options: dict | None =
     jaws = np.asarray(sim._jaw_actuators)
     body = np.setdiff1d(np.arange(sim.model.nu), jaws)
     jaw_open_half = sim.model.actuator_ctrlrange[jaws].mean(axis=1)
-    grasping = dict(info["grasping"])
+    held = {hand: bool(info["grasping"][hand]) for hand in HANDS}  # a grasp not lost yet
+    gone_since: dict[str, float] = {}
     started = time.perf_counter()
     terminated = truncated = False
     gave_up_at_s = None
@@ -149,9 +152,14 @@ def run_episode(env, policy: Policy, seed: int | None, *, options: dict | None =
         result.energy_j += float(np.sum(np.abs(force * sim.data.actuator_velocity))) * sim.dt
         for index, hand in enumerate(HANDS):
             commanded_shut = sim.data.ctrl[jaws[index]] < jaw_open_half[index]
-            if grasping[hand] and not info["grasping"][hand] and commanded_shut:
-                result.grasp_losses += 1
-        grasping = dict(info["grasping"])
+            if info["grasping"][hand] or not commanded_shut:
+                gone_since.pop(hand, None)
+                held[hand] = bool(info["grasping"][hand])
+            elif held[hand]:
+                since = gone_since.setdefault(hand, info["time"])
+                if info["time"] - since >= GRASP_LOSS_MIN_S:
+                    result.grasp_losses += 1
+                    held[hand] = False
         level = feet_level(info)
         last_level = level if level is not None else last_level
         if on_step is not None:
