@@ -48,9 +48,9 @@ def main() -> None:
         s = entry["summary"]
         goal = target(suite.name, condition)
         per_rung = "-" if s["seconds_per_rung_mean"] is None else f"{s['seconds_per_rung_mean']:.1f}"
+        rtf = "-" if s["real_time_factor_mean"] is None else f"{s['real_time_factor_mean']:.2f}"
         print(f"| {s['name']} | {100 * s['success_rate']:.0f}% | {100 * goal:.0f}% | "
-              f"{'yes' if s['success_rate'] >= goal else 'no'} | {per_rung} | "
-              f"{s['real_time_factor_mean']:.2f} |")
+              f"{'yes' if s['success_rate'] >= goal else 'no'} | {per_rung} | {rtf} |")
     print(f"report: {args.out}/results.json, results.md, success_vs_ladder.png")
 
 

@@ -107,7 +107,7 @@ class PlannerSettings:
             may use (``PostureProblem.torque_fraction``): the rest is the margin the robot's
             controller needs for what the rigid model misses.
         max_total_iterations: the planning run's budget of SQP iterations (a global repair's
-            times its stances): the one-by-one pass with every strategy, attempt and repair,
+            times its stances squared): the one-by-one pass with every strategy, attempt and repair,
             and the transitions; the global mode's improvement is not counted (None: no limit). Counted, not timed, so a budget stops the same
             search at the same place on every run.
     """
@@ -204,11 +204,16 @@ class _Context:
                    if model.names[j].startswith(prefix)]
             for limb, prefix in LIMB_JOINT_PREFIX.items()}
         self.iterations = 0  # SQP iterations spent by this run
+        # Where the first stance's contacts are, when the robot stands there (q_start): held
+        # by every problem of that stance, the global windows' included.
+        self.start_placements: dict[str, pin.SE3] = {}
 
     def spend(self, result, where: str, stances: int = 1):
-        """Counts ``result``'s iterations (times the ``stances`` a global solve holds) against
-        the budget; returns ``result``."""
-        self.iterations += result.iterations * stances
+        """Counts ``result``'s iterations against the budget, a global solve's times the square
+        of its ``stances``: its iterations cost more than its stances' single ones (on the
+        scaffold, 5074 repair iterations counted once per stance took 15 minutes, where a
+        climb's 800 one-stance iterations take 10-30 s). Returns ``result``."""
+        self.iterations += result.iterations * stances**2
         budget = self.settings.max_total_iterations
         if budget is not None and self.iterations > budget:
             raise PlanningBudgetError(
@@ -320,6 +325,7 @@ def _solve_sequential(ctx: _Context, stances: list[Stance], q_start: np.ndarray 
             inits.append(q_start)
             problem = ctx.problem(stance)  # its contacts where the robot stands now:
             fixed = _frame_placements(ctx.robot, q_start, problem, stance)
+            ctx.start_placements = dict(fixed)
         problem = ctx.problem(stance, fixed, released)
         inits.append(problem.q_ref)
         best = None
@@ -408,6 +414,8 @@ def _window_problems(ctx: _Context, stances: list[Stance],
             placements = _frame_placements(ctx.robot, n_result.q, n_problem, stances[neighbour])
             fixed.update({limb: placements[limb] for limb in stances[index].limbs
                           if stances[neighbour].surface(limb) == stances[index].surface(limb)})
+        if index == 0:
+            fixed.update(ctx.start_placements)
         problem = ctx.problem(stances[index], fixed, _released(stances, index), banded=False)
         problem.max_iterations = max_iterations
         problems.append(problem)

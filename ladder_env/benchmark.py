@@ -55,12 +55,13 @@ class ConditionSummary:
     peak_torque_fraction_max: float
     peak_torque_fraction_mean: float
     energy_j_mean: float
-    real_time_factor_mean: float
+    real_time_factor_mean: float | None
     failures: dict[str, int]
 
     @classmethod
     def of(cls, condition: Condition, results: list[EpisodeResult]) -> ConditionSummary:
         successes = sum(r.success for r in results)
+        stepped = [r for r in results if r.steps > 0]  # not those the policy could not start
         per_rung = [r.seconds_per_rung for r in results if r.seconds_per_rung is not None]
         failures: dict[str, int] = {}
         for r in results:
@@ -81,7 +82,8 @@ class ConditionSummary:
             peak_torque_fraction_max=max(r.peak_torque_fraction for r in results),
             peak_torque_fraction_mean=float(np.mean([r.peak_torque_fraction for r in results])),
             energy_j_mean=float(np.mean([r.energy_j for r in results])),
-            real_time_factor_mean=float(np.mean([r.real_time_factor for r in results])),
+            real_time_factor_mean=(float(np.mean([r.real_time_factor for r in stepped]))
+                                   if stepped else None),
             failures=failures)
 
 
@@ -187,11 +189,12 @@ def markdown_table(report: dict[str, Any]) -> str:
         s = entry["summary"]
         low, high = s["success_ci95"]
         per_rung = "-" if s["seconds_per_rung_mean"] is None else f"{s['seconds_per_rung_mean']:.1f}"
+        rtf = "-" if s["real_time_factor_mean"] is None else f"{s['real_time_factor_mean']:.2f}"
         lines.append(
             f"| {s['name']} | {100 * s['success_rate']:.0f}% | {100 * low:.0f}-{100 * high:.0f}% "
             f"| {s['rungs_climbed_mean']:.2f} | {per_rung} | {s['falls']} | {s['servo_offs']} "
             f"| {s['grasp_losses']} | {100 * s['peak_torque_fraction_max']:.0f}% "
-            f"| {s['energy_j_mean']:.0f} | {s['real_time_factor_mean']:.2f} |")
+            f"| {s['energy_j_mean']:.0f} | {rtf} |")
     failures = [f"- {e['summary']['name']}: " + ", ".join(f"{k} x{v}" for k, v in
                                                            e["summary"]["failures"].items())
                 for e in report["conditions"] if e["summary"]["failures"]]

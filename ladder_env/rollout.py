@@ -135,7 +135,8 @@ def run_episode(env, policy: Policy, seed: int | None, *, options: dict | None =
     limit = sim.model.actuator_forcerange[:, 1]
     jaws = np.asarray(sim._jaw_actuators)
     body = np.setdiff1d(np.arange(sim.model.nu), jaws)
-    jaw_open_half = sim.model.actuator_ctrlrange[jaws].mean(axis=1)
+    # A shut clamp's servo target is below its jaw stop (it presses against the stop).
+    jaw_stops = sim.model.jnt_range[sim.model.actuator_trnid[jaws, 0], 0]
     held = {hand: bool(info["grasping"][hand]) for hand in HANDS}  # a grasp not lost yet
     gone_since: dict[str, float] = {}
     started = time.perf_counter()
@@ -151,7 +152,7 @@ def run_episode(env, policy: Policy, seed: int | None, *, options: dict | None =
                                           float(np.max(np.abs(force[body]) / limit[body])))
         result.energy_j += float(np.sum(np.abs(force * sim.data.actuator_velocity))) * sim.dt
         for index, hand in enumerate(HANDS):
-            commanded_shut = sim.data.ctrl[jaws[index]] < jaw_open_half[index]
+            commanded_shut = sim.data.ctrl[jaws[index]] < jaw_stops[index]
             if info["grasping"][hand] or not commanded_shut:
                 gone_since.pop(hand, None)
                 held[hand] = bool(info["grasping"][hand])

@@ -157,6 +157,25 @@ def test_unreachable_rung_is_reported(robot):
     assert "stance 1" in str(caught.value) and "add right_hand on rung_9" in str(caught.value)
 
 
+def test_the_plan_keeps_the_soles_where_the_robot_stands(robot):
+    import pinocchio as pin
+
+    q_start = robot.half_sitting()
+    q_start[:2] += [-0.03, 0.02]  # the robot stands a little back and to the left
+    pin.framesForwardKinematics(robot.model, robot.data, q_start)
+    soles = {foot: robot.data.oMf[robot.frame_id(frame)].translation.copy()
+             for foot, frame in (("right_foot", "r_sole"), ("left_foot", "l_sole"))}
+    plan = plan_climb(ISO, jaw_stop_rad=JAW_STOP, target_rung=1, q_start=q_start, robot=robot)
+    checked = 0
+    for planned in plan.stances:
+        for contact in planned.contacts:
+            if contact.surface == "floor":
+                shift = np.linalg.norm(contact.placement_world[:3, 3] - soles[contact.limb])
+                assert shift < 1e-3, f"{contact.limb} planned {shift * 1e3:.1f} mm from where it stands"
+                checked += 1
+    assert checked >= 6  # both soles in the first stances, the left one until it steps up
+
+
 def test_the_iteration_budget_stops_a_search_the_same_way_every_time(robot):
     start = Stance.of(right_foot="floor", left_foot="floor")
     stances = user_sequence(start, [("add", "right_hand", "rung_9")], ISO)

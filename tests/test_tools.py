@@ -105,6 +105,28 @@ def test_suites_are_versioned_and_name_registered_environments():
         evaluate("random", TINY_SUITE, episodes=0, progress=False)
 
 
+class PushAwayFromTheLadder(HoldPolicy):
+    """Holds the start posture but swings both shoulders 0.5 rad: the arms push the body off
+    the ladder and pull the clamps off their rung, the jaws still commanded shut."""
+
+    def reset(self, observation, info):
+        super().reset(observation, info)
+        model, ctrl = self.sim.model, self.sim.data.ctrl.copy()
+        for joint in ("RARM_JOINT0", "LARM_JOINT0"):
+            ctrl[model.actuator(joint).id] += 0.5
+        self.action = self.sim.action_mapping.to_action(ctrl)
+
+
+def test_grasp_losses_count_clamps_pulled_off_their_rung_not_a_steady_hold():
+    env = gym.make("LadderDescend-v0", gripper="hrp2_2014")
+    held = run_episode(env, HoldPolicy(env), 0, max_steps=300)
+    pulled = run_episode(env, PushAwayFromTheLadder(env), 0, max_steps=1500)
+    env.close()
+    assert held.grasp_losses == 0 and held.failure == "none"
+    assert 1 <= pulled.grasp_losses <= 2 * 2  # each clamp lost at most twice
+    assert pulled.failure in ("fall", "servo_off")
+
+
 # -- perturbations ------------------------------------------------------------------------------
 def test_push_moves_the_standing_robot_and_its_direction_follows_the_seed():
     def waist_travel(push: Push | None, seed: int):
