@@ -441,11 +441,21 @@ class OpenClamp(TimedState):
 
 FOOT_LIFT_M = 0.04  # a sole leaves its surface, and crosses over a rung, this high above it
 FOOT_CLEARANCE_M = 0.03  # a sole's front passes this far behind a rung's back face
-HAND_BACK_OFF_M = 0.16  # a clamp leaves, and approaches, its bar from this far behind it
+# A clamp leaves, and approaches, its bar from this far behind it: past the wide-open lip
+# (about 7.5 cm from the bar's axis in the cavity to clear of the lip's tip, plus a margin);
+# 16 cm left the arm of a standing robot, which must lean on its other hand, no reach.
+HAND_BACK_OFF_M = 0.10
 HAND_BEHIND_LADDER_M = 0.12  # a free clamp crosses over this far behind the ladder's front
 HAND_REACH_M = 0.005  # the model's clamp this close to its planned placement: shut it
 HAND_LATERAL_ADMITTANCE = 5e-4  # [m/(N s)]: the clamp yields sideways to the bar's push
 HAND_INSERT_TIMEOUT_S = 2.0
+HAND_OVERSHOOT_M = 0.03  # a clamp's approach target goes this far past its planned placement
+# A sole's: the robot hanging from its clamps sags several cm below the rigid model.
+FOOT_OVERSHOOT_M = 0.05
+# The bar on the palm: this much force against the approach [N], for HAND_PALM_TOUCH_S (the
+# wrist sensor's noise is about 1 N; the jaw wide open, nothing else pushes back along it).
+HAND_PALM_FORCE_N = 8.0
+HAND_PALM_TOUCH_S = 0.05
 JAW_CONFIRM_RAD = 0.1  # a shut jaw this close to its stop [rad] holds the bar in its cavity
 JAW_AT_TARGET_RAD = 0.05  # an opening jaw this close to its open target [rad] is open
 
@@ -513,6 +523,11 @@ class Transfer(TimedState):
 
     def start(self, context: ClimbContext, sensed: dict) -> None:
         super().start(context, sensed)
+        if self.limb in HANDS:
+            # The bar enters through the lip's side only with the jaw wide open: at the start
+            # posture's 0.32 rad the mouth is narrower than a rung, and a clamp shut there
+            # closes in front of the bar.
+            context.controller.set_gripper(HANDS[self.limb], shut=False)
         frame = self.target.frame
         position, orientation = context.limb_task(self.limb, frame)
         here = context.frame_placement(frame)
@@ -555,18 +570,22 @@ class Approach(TimedState):
     (its own surface exempt from collision avoidance). A sole goes up to ``overshoot_m``
     beyond it, until the measured external force exceeds ``threshold_n`` (pressed on its
     rung): done, "no_contact" when the overshoot is reached first. A clamp goes to the
-    planned placement, the bar then inside its open cavity (a touch on the way, the bar on a
-    wall's edge, is no grasp): done there, or "clamp_blocked" when a force over
-    ``threshold_n`` stops it before."""
+    planned placement and up to HAND_OVERSHOOT_M past it (its jaw wide open): done when the bar
+    presses the palm (``threshold_n`` against the approach for HAND_PALM_TOUCH_S; a push
+    sideways, the bar on a wall's edge, slides the clamp off the edge instead) or when the
+    model's clamp is at the placement; "clamp_blocked" when neither happens in time."""
 
     def __init__(self, limb: str, target: PlannedContact, speed_m_s: float = 0.05,
-                 threshold_n: float | None = None, overshoot_m: float = 0.02) -> None:
+                 threshold_n: float | None = None,
+                 overshoot_m: float = FOOT_OVERSHOOT_M) -> None:
         self.limb, self.target = limb, target
         self.is_hand = limb in HANDS
         if threshold_n is None:
-            threshold_n = 60.0 if self.is_hand else 30.0
+            threshold_n = HAND_PALM_FORCE_N if self.is_hand else 30.0
         self.speed, self.threshold = speed_m_s, threshold_n
-        self.overshoot = 0.0 if self.is_hand else overshoot_m
+        # A clamp's frame task settles 1-2 cm short of its target against the core tasks: its
+        # target goes on past the planned placement until the palm meets the bar.
+        self.overshoot = HAND_OVERSHOOT_M if self.is_hand else overshoot_m
         self.name = f"approach_{limb}"
 
     def start(self, context: ClimbContext, sensed: dict) -> None:
@@ -580,6 +599,7 @@ class Approach(TimedState):
         context.exempt.append(LimbContact(self.limb, self.target.surface))
         context.refresh_collision_pairs()
         self.side_shift = np.zeros(3)
+        self.touch_s = 0.0
 
     def run(self, context: ClimbContext, sensed: dict) -> bool:
         self.tick(context)
@@ -597,11 +617,12 @@ class Approach(TimedState):
             self.position.set_target(self.position.target + self.side_shift)
             error = np.linalg.norm(self.target.placement_world[:3, 3] + self.side_shift
                                    - context.frame_placement(self.target.frame).translation)
-            if axial >= self.threshold:
+            self.touch_s = self.touch_s + context.controller.dt if axial >= self.threshold else 0.0
+            if self.touch_s >= HAND_PALM_TOUCH_S:
                 return True  # the palm on the bar
             if travelled >= self.length and error < HAND_REACH_M:
                 return True
-            if self.elapsed_s >= self.length / self.speed + HAND_INSERT_TIMEOUT_S:
+            if self.elapsed_s >= (self.length + self.overshoot) / self.speed + HAND_INSERT_TIMEOUT_S:
                 self._output = (f"clamp_blocked: {self.limb} {error * 1e3:.0f} mm from its "
                                 f"bar, {force:.0f} N on it")
                 return True

@@ -16,7 +16,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -31,6 +31,21 @@ from models.ladder_spec import LadderSpec
 
 ALLOWED_DIRECTIONS = ("up", "down")
 EXPERT_PLANNING_BUDGET = 5000  # SQP iterations per plan
+STANDING_COM_CENTERING = 1000.0  # per m^2 (the planner's default: 100)
+
+
+def _climbing_planner() -> PlannerSettings:
+    """The planner as the expert runs it: standing postures with the CoM drawn hard over the
+    soles (the compliant robot leans on its clamps less), clamps grasped from the floor
+    anywhere on their side of the rung first (the widest grasp twists the chest least: the
+    model's clamp lies in its forearm's plane, and the shoulder roll keeps each elbow at least
+    0.237 m from the chest's mid-plane), within the expert's planning budget."""
+    defaults = PlannerSettings()
+    return PlannerSettings(
+        weights=replace(defaults.weights, com_centering=STANDING_COM_CENTERING),
+        strategies=tuple(sorted(defaults.strategies,
+                                key=lambda strategy: strategy.standing_hand_band is not None)),
+        max_total_iterations=EXPERT_PLANNING_BUDGET)
 
 
 @dataclass(frozen=True)
@@ -41,16 +56,15 @@ class ExpertConfig:
         direction: "up" (climb from the floor) or "down" (the reverse plan, to the floor).
         to_landing: the plan ends on the ladder's landing (the hands still on the rungs).
         pattern: the climbing pattern's name (None: the ladder's default pattern).
-        planner: the planner's settings. The default budget of SQP iterations stops a ladder
-            the planner cannot do in minutes, not the hours a full search may take (a plan of
-            the iso14122 climb to rung 6 takes about 800 iterations).
+        planner: the planner's settings (default: ``_climbing_planner()``). Its budget of SQP
+            iterations stops a ladder the planner cannot do in minutes, not the hours a full
+            search may take (a plan of the iso14122 climb to rung 6 takes about 800).
     """
 
     direction: str = "up"
     to_landing: bool = False
     pattern: str | None = None
-    planner: PlannerSettings = field(
-        default_factory=lambda: PlannerSettings(max_total_iterations=EXPERT_PLANNING_BUDGET))
+    planner: PlannerSettings = field(default_factory=_climbing_planner)
 
     def __post_init__(self) -> None:
         if self.direction not in ALLOWED_DIRECTIONS:

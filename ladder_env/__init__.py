@@ -6,7 +6,7 @@
 |---|---|---|---|
 | LadderClimb-v0 | climb until both feet stand on rung 4 or higher (or the landing) | iso14122 | 12000 (60 s) |
 | LadderDescend-v0 | from a high rung, hands grasping, climb down to the floor | iso14122 | 12000 (60 s) |
-| LadderMount-v0 | grasp the ladder with both hands, a foot on the first rung | iso14122 | 4000 (20 s) |
+| LadderMount-v0 | grasp the ladder with both hands, a foot on the first rung | iso14122 | 8000 (40 s) |
 | LadderToScaffold-v0 | climb, step onto the platform and stand on it | scaffold | 24000 (120 s) |
 | InclinedLadderClimb-v0 | climb the DRC 2013 60 deg ladder to its landing | drc_2013 | 24000 (120 s) |
 """
@@ -38,7 +38,7 @@ ENTRY_POINT = "ladder_env.ladder_env:LadderEnv"
 ENV_IDS = {
     "LadderClimb-v0": (dict(task="climb"), 12000),
     "LadderDescend-v0": (dict(task="descend"), 12000),
-    "LadderMount-v0": (dict(task="mount"), 4000),
+    "LadderMount-v0": (dict(task="mount"), 8000),
     "LadderToScaffold-v0": (dict(task="to_scaffold", ladder="scaffold"), 24000),
     "InclinedLadderClimb-v0": (dict(task="climb", ladder="drc_2013"), 24000),
 }

@@ -1,0 +1,77 @@
+"""The expert solves LadderMount-v0, in MuJoCo, closed loop on observations: from standing in
+front of the ladder, both clamps shut on rung 4 and the right foot on rung 1.
+
+The ladder is an iso14122 norm ladder 0.60 m wide (the norms allow 0.40 to 0.60 m). On the
+preset's 0.50 m the expert does not mount yet: with both clamps on one rung the model's chest
+must turn about 40 degrees (a clamp lies in its forearm's plane and each elbow stays 0.237 m
+from the chest's mid-plane), and from there the second arm cannot reach its approach start.
+"""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import ladder_env  # noqa: F401
+from expert.policy import ExpertPolicy
+from models.ladder_spec import ladder_preset
+
+WIDE_NORM_LADDER = ladder_preset("iso14122").replace(clear_width=0.60)
+
+
+def mount(gripper: str) -> dict:
+    env = gym.make("LadderMount-v0", gripper=gripper, ladder=WIDE_NORM_LADDER)
+    sim = env.unwrapped
+    policy = ExpertPolicy(env)
+    obs, info = env.reset(seed=0)
+    policy.reset(obs, info)
+    limit = sim.model.actuator_forcerange[:, 1]
+    # The clamps' jaws press at their torque limit by design (the grip): body servos only.
+    jaws = [sim.model.actuator(name).id for name in ("RARM_JOINT6", "LARM_JOINT6")]
+    body = np.setdiff1d(np.arange(sim.model.nu), jaws)
+    per_tick = []  # each tick's largest |torque| / limit
+    terminated = truncated = False
+    while not (terminated or truncated):
+        obs, _, terminated, truncated, info = env.step(policy.act(obs))
+        per_tick.append(float(np.max(np.abs(sim.data.actuator_force[body]) / limit[body])))
+    cavity = {hand: sim._contacts.bar_in_cavity(sim.data, hand)
+              for hand in ("right_hand", "left_hand")}
+    per_tick = np.array(per_tick)
+    result = dict(info=info, policy_failure=policy.failure, cavity=cavity,
+                  torque_p99=float(np.percentile(per_tick, 99)),
+                  ticks_at_limit=int(np.sum(per_tick >= 0.99)),
+                  states=[record.name for record in policy.execution.log],
+                  fallbacks=policy.execution.controller.diagnostics.fallbacks)
+    env.close()
+    return result
+
+
+@pytest.fixture(scope="module", params=["firm", "hrp2_2014"])
+def mounted(request):
+    return mount(request.param)
+
+
+def test_the_expert_mounts_the_ladder(mounted):
+    info = mounted["info"]
+    assert mounted["policy_failure"] == ""
+    assert info["is_success"], (info["failure"], mounted["states"])
+    assert info["failure"] == "none"
+    assert info["contacts"]["right_foot"] == ("rung_1",)
+    assert info["time"] < 35.0  # the episode allows 40 s
+
+
+def test_both_bars_are_inside_the_shut_clamps(mounted):
+    # The simulator's own check: the rung's axis runs through each clamp's cavity (a clamp
+    # shut in front of its bar would report touching it, not holding it).
+    assert mounted["cavity"] == {"right_hand": "rung_4", "left_hand": "rung_4"}
+    assert mounted["info"]["grasping"] == {"right_hand": "rung_4", "left_hand": "rung_4"}
+
+
+def test_the_mount_stays_within_the_servos_limits(mounted):
+    # Opening and shutting a jaw jolts the wrist for a tick (the servo protection allows
+    # 0.5 s at the limit); the rest of the mount keeps well under the limits.
+    assert mounted["ticks_at_limit"] <= 3
+    assert mounted["torque_p99"] < 0.8
+    assert not mounted["info"]["servo_off_joints"]
+    assert mounted["fallbacks"] == 0
