@@ -23,7 +23,7 @@ from ladder_env.suites import get_suite
 
 def target(suite_name: str, condition) -> float:
     """The issue's success target for a condition."""
-    if suite_name == "iso14122-v0":
+    if suite_name.startswith("iso14122-v0"):
         return 0.90
     return 0.95 if condition.options.get("gripper") == "firm" else 0.80
 
@@ -35,9 +35,12 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     parser.add_argument("--plan-cache", default="out/plans")
     parser.add_argument("--max-steps", type=int, default=None)
+    parser.add_argument("--only", default=None, help="conditions whose name contains this")
     parser.add_argument("--out", default="out/expert_success")
     args = parser.parse_args()
     suite = get_suite(args.suite)
+    if args.only is not None:
+        suite = suite.only(args.only)
     report = evaluate("expert", suite, args.episodes, workers=args.workers,
                       plan_cache_dir=args.plan_cache, max_steps=args.max_steps)
     write_report(report, pathlib.Path(args.out))

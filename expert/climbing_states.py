@@ -319,6 +319,9 @@ class ShiftPosture(TimedState):
         return self.elapsed_s >= self.duration_s + self.settle_s
 
 
+LOAD_TOLERANCE_FRACTION = 0.15
+
+
 class ForceAdmittance(TimedState):
     """Brings the real force the world exerts on a free ``limb`` to ``target_force_n``
     (world axes): the limb's frame is held by stiff tasks whose position target moves at
@@ -396,8 +399,12 @@ class Load(ForceAdmittance):
     robot keeps its weight where it was."""
 
     def __init__(self, target: PlannedContact, **kwargs) -> None:
-        super().__init__(target.limb, target.forces_world.sum(axis=0), f"load_{target.limb}",
-                         **kwargs)
+        force = target.forces_world.sum(axis=0)
+        # The planned force is the rigid model's: within 20 N, or LOAD_TOLERANCE_FRACTION of a
+        # large one, the sole carries its share.
+        kwargs.setdefault("tolerance_n", max(20.0, LOAD_TOLERANCE_FRACTION
+                                             * float(np.linalg.norm(force))))
+        super().__init__(target.limb, force, f"load_{target.limb}", **kwargs)
 
 
 class OpenClamp(TimedState):

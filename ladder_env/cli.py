@@ -84,6 +84,8 @@ def bench(args: argparse.Namespace) -> int:
     from ladder_env.suites import get_suite
 
     suite = get_suite(args.suite)
+    if args.only is not None:
+        suite = suite.only(args.only)
     report = evaluate(args.policy, suite, args.episodes, max_steps=args.max_steps,
                       workers=args.workers, plan_cache_dir=args.plan_cache,
                       progress=not args.quiet)
@@ -173,6 +175,8 @@ def build_parser() -> argparse.ArgumentParser:
                               help="episodes (seeds) per condition")
     bench_parser.add_argument("--max-steps", type=_positive(int), default=None,
                               help="cut every episode after this many steps")
+    bench_parser.add_argument("--only", default=None,
+                              help="run only the conditions whose name contains this")
     bench_parser.add_argument("--workers", type=_positive(int), default=1,
                               help="processes running episodes in parallel")
     bench_parser.add_argument("--plan-cache", default=None,

@@ -73,6 +73,15 @@ class Suite:
         return dict(name=self.name, description=self.description,
                     conditions=[c.describe() for c in self.conditions])
 
+    def only(self, substring: str) -> Suite:
+        """The conditions whose name contains ``substring`` (the name records the choice)."""
+        chosen = tuple(c for c in self.conditions if substring in c.name)
+        if not chosen:
+            raise InvalidEnvOptionError(
+                f"no condition of suite {self.name!r} matches {substring!r}; its conditions: "
+                f"{[c.name for c in self.conditions]}")
+        return Suite(f"{self.name}[{substring}]", self.description, chosen)
+
 
 def _tasks_suite() -> Suite:
     conditions = tuple(Condition(f"{env_id}/{gripper}", env_id,

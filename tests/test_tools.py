@@ -99,6 +99,11 @@ def test_suites_are_versioned_and_name_registered_environments():
             json.dumps(condition.describe())
     tasks = get_suite("tasks-v0")
     assert {c.env_id for c in tasks.conditions} == set(ladder_env.ENV_IDS)
+    mount = tasks.only("LadderMount-v0")
+    assert mount.name == "tasks-v0[LadderMount-v0]"
+    assert [c.name for c in mount.conditions] == ["LadderMount-v0/firm", "LadderMount-v0/hrp2_2014"]
+    with pytest.raises(InvalidEnvOptionError, match="no condition of suite 'tasks-v0' matches"):
+        tasks.only("Walk")
     with pytest.raises(InvalidEnvOptionError, match="suite 'nope'.*allowed"):
         get_suite("nope")
     with pytest.raises(InvalidEnvOptionError, match="episodes=0"):
