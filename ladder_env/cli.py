@@ -17,14 +17,29 @@ import sys
 from models.errors import LadderClimbError
 
 
+def _ladder_option(env_id: str, preset: str | None, clear_width: float | None):
+    """The ``ladder=`` option: the preset (default: the env's), made ``clear_width`` wide."""
+    if clear_width is None:
+        return preset
+    import ladder_env
+    from models.ladder_spec import ladder_preset
+
+    if env_id not in ladder_env.ENV_IDS:
+        return preset  # gym.make names the unknown id
+    name = preset or ladder_env.ENV_IDS[env_id][0].get("ladder", "iso14122")
+    return ladder_preset(name).replace(clear_width=clear_width)
+
+
 def _make_env(env_id: str, ladder: str | None, gripper: str, render: bool, camera: str,
-              width: int, height: int, randomize: bool = False):
+              width: int, height: int, randomize: bool = False,
+              clear_width: float | None = None):
     os.environ.setdefault("MUJOCO_GL", "egl")
     import gymnasium as gym
 
     import ladder_env  # noqa: F401  (registers the environments)
 
     kwargs = dict(randomize=randomize)
+    ladder = _ladder_option(env_id, ladder, clear_width)
     if ladder is not None:
         kwargs["ladder"] = ladder
     if gripper is not None:
@@ -41,7 +56,7 @@ def demo(args: argparse.Namespace) -> int:
     out = pathlib.Path(args.out)
     env = _make_env(args.env, args.ladder, args.gripper, render=not args.no_video,
                     camera=args.camera, width=args.width, height=args.height,
-                    randomize=args.randomize)
+                    randomize=args.randomize, clear_width=args.clear_width)
     if args.seconds is not None:
         from gymnasium.wrappers import TimeLimit
 
@@ -67,8 +82,9 @@ def collect(args: argparse.Namespace) -> int:
     from ladder_env.datasets import collect as collect_dataset
 
     options = dict(randomize=args.randomize)
-    if args.ladder is not None:
-        options["ladder"] = args.ladder
+    ladder = _ladder_option(args.env, args.ladder, args.clear_width)
+    if ladder is not None:
+        options["ladder"] = ladder
     if args.gripper is not None:
         options["gripper"] = args.gripper
     summary = collect_dataset(args.env, args.episodes, args.out, policy=args.policy,
@@ -101,7 +117,7 @@ def snapshot(args: argparse.Namespace) -> int:
     from ladder_env.files import write_atomically
 
     env = _make_env(args.env, args.ladder, args.gripper, render=True, camera=args.camera,
-                    width=args.width, height=args.height)
+                    width=args.width, height=args.height, clear_width=args.clear_width)
     env.reset(seed=args.seed)
     hold = env.unwrapped.action_mapping.to_action(env.unwrapped.data.ctrl.copy())
     for _ in range(int(round(args.settle_s / env.unwrapped.dt))):
@@ -126,6 +142,8 @@ def _positive(kind):
 def _environment(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--env", default="LadderClimb-v0", help="registered environment id")
     parser.add_argument("--ladder", default=None, help="ladder preset (default: the env's)")
+    parser.add_argument("--clear-width", type=_positive(float), default=None,
+                        help="the preset made this wide between its stringers [m]")
     parser.add_argument("--gripper", default=None,
                         help="hrp2_2014 or firm (default: the env's, hrp2_2014)")
     parser.add_argument("--randomize", action="store_true", help="randomize=True")

@@ -304,3 +304,13 @@ def test_cli_reports_bad_input_clearly(tmp_path, capsys):
     with pytest.raises(SystemExit):
         cli.main(["demo", "--seconds", "-1"])
     assert "must be > 0" in capsys.readouterr().err
+    assert cli.main(["demo", "--policy", "hold", "--clear-width", "1.5", "--no-video",
+                     "--out", str(tmp_path)]) == 2
+    assert "clear_width" in capsys.readouterr().err  # LadderSpec allows 0.30 to 1.20 m
+
+
+def test_cli_makes_the_preset_as_wide_as_asked(tmp_path, capsys):
+    assert cli.main(["demo", "--policy", "hold", "--seconds", "0.1", "--no-video", "--quiet",
+                     "--clear-width", "0.58", "--out", str(tmp_path)]) == 0
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["ladder"]["clear_width"] == 0.58 and summary["ladder"]["name"] == "iso14122"
