@@ -319,7 +319,13 @@ class ShiftPosture(TimedState):
         return self.elapsed_s >= self.duration_s + self.settle_s
 
 
-LOAD_TOLERANCE_FRACTION = 0.15
+LOAD_TOLERANCE_FRACTION = 0.15  # of a large planned force, a sole's load is close enough
+JAW_INDEX = {"right_hand": 0, "left_hand": 1}  # the controller's jaw targets, the clamp servos
+
+
+def sensed_jaw_rad(context: ClimbContext, sensed: dict, hand: str) -> float:
+    """The measured angle [rad] of ``hand``'s jaw (its encoder)."""
+    return float(sensed["joint_position"][context.robot.gripper_servos[JAW_INDEX[hand]]])
 
 
 class ForceAdmittance(TimedState):
@@ -418,23 +424,18 @@ class OpenClamp(TimedState):
         self.open_target_rad = open_rad
         self.name = f"open_{limb}"
 
-    def _jaw(self, context: ClimbContext, sensed: dict) -> float:
-        index = {"right": 0, "left": 1}[HANDS[self.limb]]
-        return float(sensed["joint_position"][context.robot.gripper_servos[index]])
-
     def start(self, context: ClimbContext, sensed: dict) -> None:
         super().start(context, sensed)
-        self.shut_rad = self._jaw(context, sensed)
+        self.shut_rad = sensed_jaw_rad(context, sensed, self.limb)
         if self.open_target_rad is None:
             context.controller.set_gripper(HANDS[self.limb], shut=False)
         else:
             context.controller.set_jaw_target(HANDS[self.limb], self.open_target_rad)
-        index = {"right": 0, "left": 1}[HANDS[self.limb]]
-        self.open_rad = float(context.controller.jaw_targets[index])
+        self.open_rad = float(context.controller.jaw_targets[JAW_INDEX[self.limb]])
 
     def run(self, context: ClimbContext, sensed: dict) -> bool:
         self.tick(context)
-        jaw = self._jaw(context, sensed)
+        jaw = sensed_jaw_rad(context, sensed, self.limb)
         if jaw >= self.open_rad - JAW_AT_TARGET_RAD:
             return True  # fully open (it may have been nearly open already)
         travelled = (jaw - self.shut_rad) / (self.open_rad - self.shut_rad)
@@ -647,7 +648,9 @@ class ShutClamp(TimedState):
     """Shuts ``limb``'s clamp on ``target`` (the planned contact), waits ``wait_s`` for the jaw
     to close, and confirms the grasp: the jaw has reached its stop (the plan's
     ``jaw_stop_rad``) within ``JAW_CONFIRM_RAD``. A jaw held further open, by the bar on the
-    lip's edge or by a jam, is "grasp_unconfirmed" (the plan execution retries it)."""
+    lip's edge or by a jam, is "grasp_unconfirmed" (the plan execution retries it). A jaw shut
+    on nothing reaches its stop too: that the bar is inside is the approach's to confirm (the
+    palm's touch)."""
 
     def __init__(self, limb: str, target: PlannedContact | None = None,
                  wait_s: float = 0.4) -> None:
@@ -656,16 +659,14 @@ class ShutClamp(TimedState):
 
     def start(self, context: ClimbContext, sensed: dict) -> None:
         super().start(context, sensed)
-        index = {"right": 0, "left": 1}[HANDS[self.limb]]
-        self.jaw_before_rad = float(context.controller.jaw_targets[index])  # for a retry
+        self.jaw_before_rad = float(context.controller.jaw_targets[JAW_INDEX[self.limb]])
         context.controller.set_gripper(HANDS[self.limb], shut=True)
 
     def run(self, context: ClimbContext, sensed: dict) -> bool:
         self.tick(context)
         if self.elapsed_s < self.wait_s:
             return False
-        index = {"right": 0, "left": 1}[HANDS[self.limb]]
-        jaw = float(sensed["joint_position"][context.robot.gripper_servos[index]])
+        jaw = sensed_jaw_rad(context, sensed, self.limb)
         stop = context.plan.jaw_stop_rad
         if jaw > stop + JAW_CONFIRM_RAD:
             self._output = (f"grasp_unconfirmed: {self.limb} jaw at {jaw:.2f} rad, its stop "

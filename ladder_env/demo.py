@@ -12,6 +12,7 @@ import numpy as np
 from ladder_env.files import write_atomically
 from ladder_env.observation_layout import observation_structure
 from ladder_env.rollout import EpisodeResult, run_episode
+from models.hrp2 import GRIPPER_JOINTS
 
 VIDEO_FPS = 40  # one frame every 5 control steps (25 ms)
 LINGER_S = 2.0  # the demo shows this long of a policy's safe hold after it gave up
@@ -42,7 +43,7 @@ def _limb_actuators(model) -> dict[str, np.ndarray]:
     for limb, prefix in LIMB_PREFIXES.items():
         prefixes = prefix if isinstance(prefix, tuple) else (prefix,)
         groups[limb] = np.array([i for i, n in enumerate(names) if n.startswith(prefixes)
-                                 and n not in ("RARM_JOINT6", "LARM_JOINT6")])
+                                 and n not in GRIPPER_JOINTS])
     return groups
 
 

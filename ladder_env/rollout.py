@@ -15,6 +15,7 @@ import numpy as np
 
 from ladder_env.policies import Policy
 from models.errors import LadderClimbError
+from models.hrp2 import GRIPPER_JOINTS
 
 HANDS = ("right_hand", "left_hand")
 GRASP_LOSS_MIN_S = 0.1  # a grasp gone this long (the clamp still shut) is lost, not flickering
@@ -133,7 +134,7 @@ def run_episode(env, policy: Policy, seed: int | None, *, options: dict | None =
     last_level = result.start_level
     descending = sim.task.target_level(info["ladder"]) < result.start_level
     limit = sim.model.actuator_forcerange[:, 1]
-    jaws = np.asarray(sim._jaw_actuators)
+    jaws = np.array([sim.model.actuator(name).id for name in GRIPPER_JOINTS])  # right, left
     body = np.setdiff1d(np.arange(sim.model.nu), jaws)
     # A shut clamp's servo target is below its jaw stop (it presses against the stop).
     jaw_stops = sim.model.jnt_range[sim.model.actuator_trnid[jaws, 0], 0]
