@@ -653,7 +653,7 @@ class ShutClamp(TimedState):
     palm's touch)."""
 
     def __init__(self, limb: str, target: PlannedContact | None = None,
-                 wait_s: float = 0.4) -> None:
+                 wait_s: float = 0.7) -> None:
         self.limb, self.target, self.wait_s = limb, target, wait_s
         self.name = f"shut_{limb}"
 

@@ -36,6 +36,10 @@ from models.stance_geometry import LadderStance, foot_half_spacing, sole_on_rung
 CONTROL_PERIOD_S = 0.005
 FALLBACK_DAMPING = 0.2  # fraction of the model's velocity removed per tick when the QP fails
 JAW_OPEN_RAD = 1.6
+# The jaws' servo targets move at most this fast [rad/s] towards the commanded angle: a jaw sent
+# straight to its target swings at the servo's full torque and strikes its stop and the bar
+# (1.3 kN at the wrist for a tick, the arm's servos at their limits).
+JAW_SPEED_RAD_S = 4.0
 
 
 @dataclass
@@ -68,7 +72,8 @@ class Controller:
         self.observation_size = self.structure["ladder"].stop
         self.q = None  # the controller's model configuration (nq,)
         self.v = np.zeros(self.robot.nv)
-        self.jaw_targets = np.full(2, JAW_OPEN_RAD)
+        self.jaw_targets = np.full(2, JAW_OPEN_RAD)  # the commanded jaw angles
+        self.jaw_commands = self.jaw_targets.copy()  # the servo targets sent, moving to them
         self.compensation = ComplianceCompensation(self.robot)
         self.force_controls: list = []  # GripperForceControl objects, updated every tick
         self.diagnostics = Diagnostics()
@@ -140,6 +145,7 @@ class Controller:
         q = pin.neutral(self.robot.model)
         q[self.robot.body_joint_q] = sensed["joint_position"][self.robot.servo_of_body_joint]
         self.jaw_targets = sensed["joint_position"][self.robot.gripper_servos].copy()
+        self.jaw_commands = self.jaw_targets.copy()
         # Attitude: the IMU's, carried from the chest to the waist by the kinematics.
         model, data = self.robot.model, self.robot.data
         pin.framesForwardKinematics(model, data, q)
@@ -201,10 +207,12 @@ class Controller:
         self.diagnostics.solution = solution
         self.v = self.v + qdd * self.dt
         self.q = pin.integrate(self.robot.model, self.q, self.v * self.dt)
+        step = JAW_SPEED_RAD_S * self.dt
+        self.jaw_commands += np.clip(self.jaw_targets - self.jaw_commands, -step, step)
         return self.action()
 
     def action(self) -> np.ndarray:
         targets = np.empty(self.action_mapping.size)
         targets[self.robot.servo_of_body_joint] = self.q[self.robot.body_joint_q]
-        targets[self.robot.gripper_servos] = self.jaw_targets
+        targets[self.robot.gripper_servos] = self.jaw_commands
         return self.action_mapping.to_action(targets)

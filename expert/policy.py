@@ -24,6 +24,7 @@ import numpy as np
 
 from expert.plan import Plan
 from expert.plan_execution import PlanExecution
+from expert.plan_process import plan_climb_in_fresh_process
 from expert.planner import PlannerSettings, plan_climb
 from expert.robot_model import RobotModel
 from models.errors import ControllerError, PlanningError
@@ -59,12 +60,17 @@ class ExpertConfig:
         planner: the planner's settings (default: ``_climbing_planner()``). Its budget of SQP
             iterations stops a ladder the planner cannot do in minutes, not the hours a full
             search may take (a plan of the iso14122 climb to rung 6 takes about 800).
+        plan_in_fresh_process: plan in a new interpreter (:mod:`expert.plan_process`): the
+            same ladder then gives the same plan, bit for bit, whatever the process did
+            before; False plans in this process (2 s faster, equal to the last bits only in a
+            fresh process).
     """
 
     direction: str = "up"
     to_landing: bool = False
     pattern: str | None = None
     planner: PlannerSettings = field(default_factory=_climbing_planner)
+    plan_in_fresh_process: bool = True
 
     def __post_init__(self) -> None:
         if self.direction not in ALLOWED_DIRECTIONS:
@@ -188,10 +194,12 @@ class ExpertPolicy:
         # The environments start standing at half-sitting with the waist above the origin:
         # the plan's first stance holds the soles there.
         q_start = self._robot.half_sitting() if config.direction == "up" else None
-        return plan_climb(ladder, jaw_stop_rad=self.jaw_stop_rad, direction=config.direction,
-                          pattern=config.pattern, target_rung=target_rung,
-                          to_landing=bool(to_landing), settings=config.planner,
-                          q_start=q_start)
+        kwargs = dict(jaw_stop_rad=self.jaw_stop_rad, direction=config.direction,
+                      pattern=config.pattern, target_rung=target_rung,
+                      to_landing=bool(to_landing), settings=config.planner, q_start=q_start)
+        if config.plan_in_fresh_process:
+            return plan_climb_in_fresh_process(ladder=ladder, **kwargs)
+        return plan_climb(ladder, **kwargs)
 
     # -- the policy interface -----------------------------------------------------------------
     def reset(self, observation: np.ndarray, info: dict) -> None:

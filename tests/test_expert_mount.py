@@ -30,17 +30,20 @@ def mount(gripper: str) -> dict:
     # The clamps' jaws press at their torque limit by design (the grip): body servos only.
     jaws = [sim.model.actuator(name).id for name in ("RARM_JOINT6", "LARM_JOINT6")]
     body = np.setdiff1d(np.arange(sim.model.nu), jaws)
+    wrists = [sim.observation_structure[f"wrench_{side}_wrist"] for side in ("right", "left")]
     per_tick = []  # each tick's largest |torque| / limit
+    wrist_force = 0.0  # the largest |force| either wrist sensor measured [N]
     terminated = truncated = False
     while not (terminated or truncated):
         obs, _, terminated, truncated, info = env.step(policy.act(obs))
         per_tick.append(float(np.max(np.abs(sim.data.actuator_force[body]) / limit[body])))
+        wrist_force = max(wrist_force, *(float(np.linalg.norm(obs[w][:3])) for w in wrists))
     cavity = {hand: sim._contacts.bar_in_cavity(sim.data, hand)
               for hand in ("right_hand", "left_hand")}
     per_tick = np.array(per_tick)
     result = dict(info=info, policy_failure=policy.failure, cavity=cavity,
                   torque_p99=float(np.percentile(per_tick, 99)),
-                  ticks_at_limit=int(np.sum(per_tick >= 0.99)),
+                  torque_peak=float(per_tick.max()), wrist_force_n=wrist_force,
                   states=[record.name for record in policy.execution.log],
                   fallbacks=policy.execution.controller.diagnostics.fallbacks)
     env.close()
@@ -69,9 +72,10 @@ def test_both_bars_are_inside_the_shut_clamps(mounted):
 
 
 def test_the_mount_stays_within_the_servos_limits(mounted):
-    # Opening and shutting a jaw jolts the wrist for a tick (the servo protection allows
-    # 0.5 s at the limit); the rest of the mount keeps well under the limits.
-    assert mounted["ticks_at_limit"] <= 3
+    # The jaws close at JAW_SPEED_RAD_S: sent straight to their targets they struck the bar
+    # (1.3 kN at the wrist for a tick, an arm servo at its limit).
+    assert mounted["torque_peak"] < 0.95
     assert mounted["torque_p99"] < 0.8
+    assert mounted["wrist_force_n"] < 400.0
     assert not mounted["info"]["servo_off_joints"]
     assert mounted["fallbacks"] == 0

@@ -16,9 +16,9 @@ JAM_S = 1.0  # the jaw stays where it is this long after the first shut command
 
 
 class JammedJaw(gym.Wrapper):
-    """The right clamp's jaw jams once: the first time the policy shuts it, the servo keeps
-    its previous target for JAM_S (as a jaw blocked by dirt, or by the bar on the lip's edge,
-    would stay open)."""
+    """The right clamp's jaw jams once: the first time the policy starts to shut it, the servo
+    keeps its previous target for JAM_S (as a jaw blocked by dirt, or by the bar on the lip's
+    edge, would stay open)."""
 
     def __init__(self, env: gym.Env) -> None:
         super().__init__(env)
@@ -34,14 +34,15 @@ class JammedJaw(gym.Wrapper):
     def step(self, action):
         action = np.array(action, copy=True)
         t = self.env.unwrapped.data.time
-        shutting = action[self.jaw] < -0.9  # the shut command: the range's low end
-        if shutting and self.jam_until_s is None:
+        # The first shut command: the jaw's target starts to close (it only opened before).
+        closing = self.previous is not None and action[self.jaw] < self.previous - 1e-6
+        if closing and self.jam_until_s is None:
             self.jam_until_s = t + JAM_S
-        if self.jam_until_s is not None and t < self.jam_until_s and self.previous is not None:
-            action[self.jaw] = self.previous
+            self.held = self.previous
+        if self.jam_until_s is not None and t < self.jam_until_s:
+            action[self.jaw] = self.held
             self.jammed_steps += 1
-        elif not shutting:
-            self.previous = action[self.jaw]
+        self.previous = action[self.jaw]
         return self.env.step(action)
 
 

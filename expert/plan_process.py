@@ -1,0 +1,61 @@
+"""Planning in a fresh Python process, so that a plan depends on its inputs only.
+
+Within one process, a second planning run of the same problem can differ from the first in the
+last bits (1e-15 to 1e-11 here): the numerical libraries' vectorized loops round according to
+how their arrays happen to be aligned in memory, which depends on what the process allocated
+before. The SQP carries such differences into the postures, and a rollout then differs from a
+rerun of the same seed. A fresh interpreter always starts from the same memory history: the
+same inputs give the same plan, bit for bit, whatever ran before (one run costs the
+interpreter's start, about 2 s).
+
+    python -m expert.plan_process REQUEST RESULT
+
+reads the keyword arguments of :func:`expert.planner.plan_climb` (pickled) from REQUEST and
+writes the plan, or the planning error, (pickled) to RESULT.
+"""
+
+from __future__ import annotations
+
+import os
+import pickle
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+from expert.plan import Plan
+from models.errors import PlanningError
+
+
+def plan_climb_in_fresh_process(**plan_climb_kwargs) -> Plan:
+    """:func:`expert.planner.plan_climb` run in a new interpreter; its errors re-raised here."""
+    with tempfile.TemporaryDirectory(prefix="plan-") as folder:
+        request, result = Path(folder) / "request.pkl", Path(folder) / "result.pkl"
+        request.write_bytes(pickle.dumps(plan_climb_kwargs))
+        done = subprocess.run([sys.executable, "-m", "expert.plan_process", str(request),
+                               str(result)], capture_output=True, text=True,
+                              env=os.environ.copy(), check=False)
+        if done.returncode != 0 or not result.exists():
+            raise PlanningError(f"the planning process failed (exit {done.returncode}):\n"
+                                f"{done.stderr[-2000:]}")
+        outcome = pickle.loads(result.read_bytes())
+    if isinstance(outcome, BaseException):
+        raise outcome
+    return outcome
+
+
+def main(request_path: str, result_path: str) -> int:
+    from expert.planner import plan_climb
+    from models.errors import LadderClimbError
+
+    kwargs = pickle.loads(Path(request_path).read_bytes())
+    try:
+        outcome = plan_climb(**kwargs)
+    except LadderClimbError as error:  # the caller re-raises it
+        outcome = error
+    Path(result_path).write_bytes(pickle.dumps(outcome))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(*sys.argv[1:3]))
