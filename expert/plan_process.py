@@ -16,7 +16,6 @@ writes the plan, or the planning error, (pickled) to RESULT.
 
 from __future__ import annotations
 
-import os
 import pickle
 import subprocess
 import sys
@@ -33,8 +32,7 @@ def plan_climb_in_fresh_process(**plan_climb_kwargs) -> Plan:
         request, result = Path(folder) / "request.pkl", Path(folder) / "result.pkl"
         request.write_bytes(pickle.dumps(plan_climb_kwargs))
         done = subprocess.run([sys.executable, "-m", "expert.plan_process", str(request),
-                               str(result)], capture_output=True, text=True,
-                              env=os.environ.copy(), check=False)
+                               str(result)], capture_output=True, text=True, check=False)
         if done.returncode != 0 or not result.exists():
             raise PlanningError(f"the planning process failed (exit {done.returncode}):\n"
                                 f"{done.stderr[-2000:]}")

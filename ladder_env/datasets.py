@@ -31,7 +31,7 @@ import shutil
 import tempfile
 import warnings
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from importlib import metadata
 from pathlib import Path
 from typing import Any
@@ -248,8 +248,7 @@ def collect(env_id: str, episodes: int, out: str | os.PathLike, *, policy: str =
         with tqdm(total=episodes, desc=f"collect {env_id}", unit="episode",
                   disable=not progress) as bar:
             if workers == 1:
-                job = CollectionJob(env_id, env_options, policy, tuple(seeds), part_roots[0])
-                results = [_run_with_bar(job, bar)]
+                results = [_run_with_bar(jobs[0], bar)]
             else:
                 with context.Pool(workers) as pool:
                     pending = pool.map_async(_record_part, jobs)
@@ -293,8 +292,7 @@ def _run_with_bar(job: CollectionJob, bar) -> list[dict]:
         def put(self, n: int) -> None:
             bar.update(n)
 
-    return _record_part(CollectionJob(job.env_id, job.env_options, job.policy, job.seeds,
-                                      job.part_root, BarQueue()))
+    return _record_part(replace(job, progress_queue=BarQueue()))
 
 
 def _jsonable_options(options: dict) -> dict:

@@ -69,7 +69,6 @@ class EpisodeResult:
         policy_failure: why the policy stopped, if it says (the expert's safe hold; "reset: ..."
             when it could not start, e.g. no plan for the ladder: the episode has no step).
         ladder: the episode's ladder (its to_dict()).
-        extra: anything a caller adds.
     """
 
     seed: int | None
@@ -90,7 +89,6 @@ class EpisodeResult:
     episode_return: float = 0.0
     policy_failure: str = ""
     ladder: dict = field(default_factory=dict)
-    extra: dict = field(default_factory=dict)
 
     @property
     def real_time_factor(self) -> float:
