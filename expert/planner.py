@@ -108,8 +108,20 @@ class PlannerSettings:
             controller needs for what the rigid model misses.
         max_total_iterations: the planning run's budget of SQP iterations (a global repair's
             times its stances squared): the one-by-one pass with every strategy, attempt and repair,
-            and the transitions; the global mode's improvement is not counted (None: no limit). Counted, not timed, so a budget stops the same
-            search at the same place on every run.
+            and the transitions; the global mode's improvement is not counted (None: no
+            limit). Counted, not timed, so a budget stops the same search at the same place on
+            every run.
+        transition_force_weight: the contact forces' weight (``PostureWeights.force``) in the
+            transition postures of removals, where the limb about to leave is unloaded and the
+            others carry the robot (None: the stances' weight). The stances' default, 1e-6, leaves the forces free: with all
+            contacts held where the stance before put them, the transition then keeps that
+            stance's posture, and on the ladder a hand about to leave hands the other one the
+            whole pull of a body leaning back (277 N, its shoulder yaw at 64 % of its limit, on
+            the iso14122 ladder 0.60 m wide). At 1e-3 the body moves over the feet first (the
+            CoM 16 cm nearer the rungs, the pull 164 N, the shoulder yaw below 31 %). Off by
+            default: in MuJoCo the four-contact shift into such a transition overloads a wrist
+            pitch servo (the real load between the held clamps is set by the servos' strain,
+            not the QP's forces), where the default fails later, in the hand's transfer.
     """
 
     weights: PostureWeights = field(default_factory=PostureWeights)
@@ -123,6 +135,7 @@ class PlannerSettings:
     global_max_iterations: int = 60
     torque_fraction: float = 0.75
     max_total_iterations: int | None = None
+    transition_force_weight: float | None = None
 
     def __post_init__(self) -> None:
         if self.max_iterations < 1 or self.global_max_iterations < 1:
@@ -135,6 +148,9 @@ class PlannerSettings:
             raise PlanningError(f"tolerance {self.tolerance} must be > 0")
         if not 0.0 < self.torque_fraction <= 1.0:
             raise PlanningError(f"torque_fraction {self.torque_fraction} must be in (0, 1]")
+        if self.transition_force_weight is not None and not self.transition_force_weight >= 0:
+            raise PlanningError(f"transition_force_weight {self.transition_force_weight} must "
+                                "be >= 0 or None")
         if self.max_total_iterations is not None and self.max_total_iterations < 1:
             raise PlanningError(f"max_total_iterations {self.max_total_iterations} must be "
                                 ">= 1 or None")
@@ -362,6 +378,8 @@ def _solve_transition(ctx: _Context, stances: list[Stance],
     larger_problem, larger_result = solved[larger]
     placements = _frame_placements(ctx.robot, larger_result.q, larger_problem, union)
     problem = ctx.problem(union, placements)
+    if change.kind == "remove" and ctx.settings.transition_force_weight is not None:
+        problem.weights = replace(problem.weights, force=ctx.settings.transition_force_weight)
     smaller = index if larger == index - 1 else index - 1
     others = _frame_placements(ctx.robot, solved[smaller][1].q, solved[smaller][0],
                                stances[smaller])

@@ -12,7 +12,7 @@ waist frame, then the joint rates [rad/s].
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
@@ -51,6 +51,10 @@ class RobotModel:
     actuated_v: np.ndarray
     q: np.ndarray | None = None  # the configuration of the last update()
     v: np.ndarray | None = None
+    # Per-tick look-ups made once: frame ids by name, and the mass matrix's strict lower
+    # triangle (crba fills the upper one; np.tril_indices costs half of update() otherwise).
+    _frame_ids: dict[str, int] = field(default_factory=dict, repr=False)
+    _lower_triangle: tuple[np.ndarray, np.ndarray] | None = field(default=None, repr=False)
 
     @classmethod
     def load(cls) -> RobotModel:
@@ -86,9 +90,13 @@ class RobotModel:
 
     def frame_id(self, name: str) -> int:
         """Id of an operational frame (an MJCF site: r_sole, l_gripper, ...) or a body."""
+        frame = self._frame_ids.get(name)
+        if frame is not None:
+            return frame
         for frame_type in (pin.OP_FRAME, pin.BODY):
             if self.model.existFrame(name, frame_type):
-                return self.model.getFrameId(name, frame_type)
+                frame = self._frame_ids[name] = self.model.getFrameId(name, frame_type)
+                return frame
         names = sorted({f.name for f in self.model.frames
                         if f.type in (pin.OP_FRAME, pin.BODY)})
         raise ControllerError(f"no frame named {name!r}; frames: {names}")
@@ -103,7 +111,9 @@ class RobotModel:
         pin.computeJointJacobians(model, data, q)
         pin.updateFramePlacements(model, data)
         pin.crba(model, data, q)
-        data.M[np.tril_indices(model.nv, -1)] = data.M.T[np.tril_indices(model.nv, -1)]
+        if self._lower_triangle is None:
+            self._lower_triangle = np.tril_indices(model.nv, -1)
+        data.M[self._lower_triangle] = data.M.T[self._lower_triangle]
         pin.nonLinearEffects(model, data, q, v)
         pin.centerOfMass(model, data, q, v, np.zeros(model.nv))
         pin.jacobianCenterOfMass(model, data, q, False)

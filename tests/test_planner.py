@@ -5,6 +5,7 @@ reverse plan, the global mode against the one-by-one mode, and infeasibility rep
 import copy
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from expert.climbing_pattern import climbing_sequence, user_sequence
@@ -12,7 +13,7 @@ from expert.plan import Plan
 from expert.plan_checker import check_plan
 from expert.planner import PlannerSettings, Strategy, plan_climb, plan_stances
 from expert.robot_model import RobotModel
-from expert.stances import Stance
+from expert.stances import Stance, rung_index
 from models.errors import (
     InvalidLadderSpecError,
     PlanInfeasibleError,
@@ -201,3 +202,35 @@ def test_impossible_ladders_and_bad_input_are_refused():
     with pytest.raises(PlanningError, match="differ by"):
         plan_stances(ISO, [Stance.of(right_foot="floor"), Stance.of(left_foot="floor")],
                      jaw_stop_rad=JAW_STOP)
+
+
+def test_a_transition_force_weight_moves_the_body_over_the_feet_before_a_hand_leaves(robot):
+    """The first hand to leave the ladder's rung 4 (both feet on rung 1): with the contact
+    forces weighted in the removal's transition posture, the hand that stays pulls less and
+    the CoM is nearer the rungs than in the default transition (the stance before's posture).
+    """
+    stances = climbing_sequence(ISO, target_rung=2)
+    removal = next(i for i, (a, b) in enumerate(zip(stances, stances[1:]), start=1)
+                   if a.change_to(b).kind == "remove" and not a.change_to(b).contact.is_foot
+                   and all(rung_index(b.surface(foot) or "") for foot in ("right_foot",
+                                                                          "left_foot")))
+    leaving = stances[removal - 1].change_to(stances[removal]).contact.limb
+    stays = "left_hand" if leaving == "right_hand" else "right_hand"
+    results = {}
+    for weight in (None, 1e-3):
+        settings = PlannerSettings(transition_force_weight=weight)
+        plan = plan_stances(ISO, stances[:removal + 1], jaw_stop_rad=JAW_STOP, robot=robot,
+                            settings=settings)
+        assert check_plan(plan, robot).passed
+        transition = plan.stances[removal].transition
+        pull = float(transition.contact(stays).forces_world.sum(axis=0)[0])  # towards the rungs
+        data = robot.model.createData()
+        com_x = float(pin.centerOfMass(robot.model, data, transition.q)[0])
+        results[weight] = (pull, com_x)
+    (pull_default, com_default), (pull_weighted, com_weighted) = results[None], results[1e-3]
+    print(f"the {stays} before the {leaving} leaves: pull {pull_default:.0f} N -> "
+          f"{pull_weighted:.0f} N, CoM x {com_default:+.3f} -> {com_weighted:+.3f} m")
+    assert pull_weighted < 0.85 * pull_default  # measured: 250 N -> 192 N
+    assert com_weighted > com_default + 0.03  # measured: +5.5 cm
+    with pytest.raises(PlanningError, match="transition_force_weight"):
+        PlannerSettings(transition_force_weight=-1.0)
