@@ -185,18 +185,25 @@ class CollisionGeometry:
                                  np.array([c[2] for c in capsules]))
         self._cache_entries()
 
-    def _cache_entries(self) -> None:
-        self._robot_entries = {obj.name: (obj.geometry, obj.parentJoint, obj.placement.copy())
-                               for obj in self.geometry_model.geometryObjects}
-        # Broad phase: a bounding sphere per robot geom (centre in its joint's frame), a
-        # bounding capsule (segment and radius, world) per ladder shape.
-        spheres = [_bounding_sphere(obj.geometry) for obj in self.geometry_model.geometryObjects]
-        self._sphere_joints = [int(obj.parentJoint)
-                               for obj in self.geometry_model.geometryObjects]
-        self._sphere_centres = np.array([
-            obj.placement.act(centre)
-            for obj, (centre, _) in zip(self.geometry_model.geometryObjects, spheres)])
-        self._sphere_radii = np.array([radius for _, radius in spheres])
+    def _cache_entries(self, indices: list[int] | None = None) -> None:
+        """(Re)builds the per-geom look-ups: all of them, or only those of the geoms at
+        ``indices`` (the jaws, re-placed every tick: the other 27 geoms' entries and every
+        bounding sphere's radius and local centre never change)."""
+        objects = self.geometry_model.geometryObjects
+        if indices is None:
+            self._robot_entries = {}
+            # Broad phase: a bounding sphere per robot geom (centre in its joint's frame), a
+            # bounding capsule (segment and radius, world) per ladder shape.
+            self._local_spheres = [_bounding_sphere(obj.geometry) for obj in objects]
+            self._sphere_joints = [int(obj.parentJoint) for obj in objects]
+            self._sphere_centres = np.zeros((len(objects), 3))
+            self._sphere_radii = np.array([radius for _, radius in self._local_spheres])
+            indices = range(len(objects))
+        for index in indices:
+            obj = objects[index]
+            self._robot_entries[obj.name] = (obj.geometry, obj.parentJoint,
+                                             obj.placement.copy())
+            self._sphere_centres[index] = obj.placement.act(self._local_spheres[index][0])
 
     def set_jaw_angles(self, angles) -> None:
         """Places the jaw geoms (``r_clamp_jaw``, ``l_clamp_jaw``) at the jaw angles [rad],
@@ -205,6 +212,8 @@ class CollisionGeometry:
         if angles.shape != (len(GRIPPER_JOINTS),) or not np.all(np.isfinite(angles)):
             raise ControllerError(f"jaw angles must be {len(GRIPPER_JOINTS)} finite values, "
                                   f"got {angles!r}")
+        if hasattr(self, "_robot_entries") and np.array_equal(angles, self.jaw_angles):
+            return  # the jaws where they were: nothing moves
         self.jaw_angles = angles.copy()
         q = pin.neutral(self._full)
         for jaw, _, _, _, side in self._jaws:
@@ -215,7 +224,7 @@ class CollisionGeometry:
             self.geometry_model.geometryObjects[index].placement = (
                 placements[parent].actInv(placements[jaw]) * placement)
         if hasattr(self, "_robot_entries"):
-            self._cache_entries()
+            self._cache_entries([index for _, _, _, index, _ in self._jaws])
 
     # -- broad phase --------------------------------------------------------------------------
     def distance_lower_bounds(self, data: pin.Data) -> np.ndarray:
