@@ -514,12 +514,71 @@ def hand_waypoints(ladder: LadderSpec, here: pin.SE3, target: PlannedContact
     return [here.translation, out, back, across, end]
 
 
+GRASP_LOSS_CONFIRM_S = 0.05  # a held jaw open this long has let its bar go
+
+
+class GraspLossWatch:
+    """Watches the clamps in the QP's contacts: a shut jaw whose encoder reads more than
+    JAW_CONFIRM_RAD past its stop for GRASP_LOSS_CONFIRM_S has opened (pried open by the
+    load, as the paper's weak grippers were during the other arm's transfer), and its bar
+    may leave the cavity. ``update`` returns the first such hand, or "" (none).
+    """
+
+    def __init__(self) -> None:
+        self.open_s: dict[str, float] = {}
+
+    def update(self, context: ClimbContext, sensed: dict) -> str:
+        stop = context.plan.jaw_stop_rad
+        for hand in HANDS:
+            if hand not in context.surfaces:
+                self.open_s.pop(hand, None)
+                continue
+            if sensed_jaw_rad(context, sensed, hand) > stop + JAW_CONFIRM_RAD:
+                self.open_s[hand] = self.open_s.get(hand, 0.0) + context.controller.dt
+                if self.open_s[hand] >= GRASP_LOSS_CONFIRM_S:
+                    return hand
+            else:
+                self.open_s[hand] = 0.0
+        return ""
+
+
+class Regrasp(TimedState):
+    """Re-establishes the grasp of ``limb``, a clamp the robot holds by whose jaw has opened:
+    commands it shut and waits, the other limbs held where they are, until its jaw is back
+    within JAW_CONFIRM_RAD of its stop for ``confirm_s``; "regrasp_failed" after
+    ``timeout_s``."""
+
+    def __init__(self, limb: str, confirm_s: float = 0.1, timeout_s: float = 3.0) -> None:
+        self.limb, self.confirm_s, self.timeout_s = limb, confirm_s, timeout_s
+        self.name = f"regrasp_{limb}"
+
+    def start(self, context: ClimbContext, sensed: dict) -> None:
+        super().start(context, sensed)
+        context.controller.set_gripper(HANDS[self.limb], shut=True)
+        self.shut_s = 0.0
+
+    def run(self, context: ClimbContext, sensed: dict) -> bool:
+        self.tick(context)
+        jaw = sensed_jaw_rad(context, sensed, self.limb)
+        stop = context.plan.jaw_stop_rad
+        self.shut_s = self.shut_s + context.controller.dt if jaw <= stop + JAW_CONFIRM_RAD else 0.0
+        if self.shut_s >= self.confirm_s:
+            return True
+        if self.elapsed_s >= self.timeout_s:
+            self._output = (f"regrasp_failed: {self.limb} jaw at {jaw:.2f} rad, its stop at "
+                            f"{stop:.2f} rad")
+            return True
+        return False
+
+
 class Transfer(TimedState):
     """Moves the free ``limb`` from where it is to the start of its approach to ``target``
     (the planned contact): away from its surface, then across, clear of the ladder (lifted
     and behind for a sole), while the core tasks ramp to ``body`` (the next transition
     posture). Done when the last waypoint is reached within ``reach_m``;
-    "transfer_blocked" after ``timeout_s`` beyond the path's time."""
+    "transfer_blocked" after ``timeout_s`` beyond the path's time; "grasp_lost: <hand> ..."
+    as soon as a clamp the robot holds by opens (:class:`GraspLossWatch`), the limb stopped
+    where it is (``lost_limb`` names the clamp)."""
 
     def __init__(self, limb: str, source: str | None, target: PlannedContact,
                  body: PlannedStance, segment_s: float = 1.0, reach_m: float = 0.015,
@@ -550,9 +609,19 @@ class Transfer(TimedState):
         self.body.start(context, sensed)
         self.position = position
         self.orientation = orientation
+        self.loss_watch = GraspLossWatch()
+        self.lost_limb = ""
 
     def run(self, context: ClimbContext, sensed: dict) -> bool:
         self.tick(context)
+        lost = self.loss_watch.update(context, sensed)
+        if lost:
+            # Stop where it is: the free limb's and the core tasks' targets stay put until the
+            # grasp is re-established (the plan execution then starts a new transfer here).
+            self.lost_limb = lost
+            self._output = (f"grasp_lost: {lost} jaw at "
+                            f"{sensed_jaw_rad(context, sensed, lost):.2f} rad")
+            return True
         self.body.run(context, sensed)
         segments = len(self.waypoints) - 1
         progress = min(self.elapsed_s / self.segment_s, segments)

@@ -14,8 +14,10 @@ from expert.climbing_states import (
     BackOff,
     ClimbContext,
     OpenClamp,
+    Regrasp,
     SafeHold,
     ShutClamp,
+    Transfer,
     change_states,
 )
 from expert.controller import Controller
@@ -29,7 +31,9 @@ class PlanExecution:
 
     A grasp that does not confirm (the shut jaw short of its stop), or a clamp's approach
     blocked short of its bar, is retried up to ``grasp_retries`` times per grasp: re-open,
-    back off, approach again (and shut). Any other primitive that fails (its output is not
+    back off, approach again (and shut). A held clamp that opens during another limb's
+    transfer stops the transfer; it is shut again and confirmed (``Regrasp``) before the
+    transfer goes on from where it stopped, up to ``grasp_retries`` times per clamp. Any other primitive that fails (its output is not
     :data:`expert.fsm.DONE`), or a grasp out of retries, sends the robot to
     :class:`~expert.climbing_states.SafeHold`, holding its remaining contacts; ``failure``
     then names the reason, and ``retries`` lists the retried failures.
@@ -71,7 +75,16 @@ class PlanExecution:
         return self.queue.popleft() if self.queue else None
 
     def _retry(self, state: State, output: str) -> list[State]:
-        """The states that retry a failed grasp (empty: no retry)."""
+        """The states that retry a failed grasp, or re-establish one lost during a transfer
+        before the transfer goes on from where it stopped (empty: no retry)."""
+        if isinstance(state, Transfer) and output.startswith("grasp_lost"):
+            key = f"lost:{state.lost_limb}"
+            left = self._retries_left.get(key, self.grasp_retries)
+            if left <= 0:
+                return []
+            self._retries_left[key] = left - 1
+            return [Regrasp(state.lost_limb),
+                    Transfer(state.limb, state.source, state.target, state.body_posture)]
         grasp_failed = isinstance(state, ShutClamp) and output.startswith("grasp_unconfirmed")
         approach_blocked = (isinstance(state, Approach) and state.is_hand
                             and output.startswith("clamp_blocked"))

@@ -11,6 +11,7 @@ import pytest
 import ladder_env
 from expert.policy import EXPERT_CONFIGS, ExpertConfig, ExpertPolicy, PlanCache, expert_config
 from models.errors import ControllerError
+from models.ladder_spec import ladder_preset
 
 JAM_S = 1.0  # the jaw stays where it is this long after the first shut command
 
@@ -141,4 +142,63 @@ def test_expert_demonstrations_record_its_states_and_replay_exactly(tmp_path):
     for step, action in enumerate(episode.actions):
         obs, *_ = env.step(action)
         np.testing.assert_array_equal(obs, episode.observations[step + 1])
+    env.close()
+
+
+PRY_AFTER_S = 0.5  # into the left hand's transfer, the right jaw is pried open ...
+PRY_S = 0.6  # ... this long (its servo target held wide open)
+
+
+def test_expert_re_establishes_a_grasp_lost_during_another_limbs_transfer():
+    """On a norm ladder 0.60 m wide (where the expert mounts), the right clamp's jaw is pried
+    open while the left hand is carried to the rung: the transfer stops, the right clamp is
+    shut again and confirmed, the transfer goes on, and the mount succeeds."""
+    ladder = ladder_preset("iso14122").replace(clear_width=0.60)
+    env = gym.make("LadderMount-v0", gripper="firm", ladder=ladder)
+    sim = env.unwrapped
+    jaw = sim.model.actuator("RARM_JOINT6").id
+    left_clamp = sim.model.site("l_gripper").id
+    policy = ExpertPolicy(env)
+    obs, info = env.reset(seed=0)
+    policy.reset(obs, info)
+    transfer_from = pried_steps = None
+    regrasp_left_clamp = []  # the left clamp's position [m] while the right one is re-shut
+    regrasp_targets = []  # the left clamp's position task target [m] meanwhile
+    terminated = truncated = False
+    while not (terminated or truncated):
+        action = policy.act(obs)
+        if policy.state_name == "transfer_left_hand" and transfer_from is None:
+            transfer_from = info["time"]
+        if (transfer_from is not None
+                and transfer_from + PRY_AFTER_S <= info["time"] < transfer_from + PRY_AFTER_S
+                + PRY_S):
+            action[jaw] = 1.0  # the jaw servo's target wide open
+            pried_steps = (pried_steps or 0) + 1
+        if policy.state_name == "regrasp_right_hand":
+            regrasp_left_clamp.append(sim.data.site_xpos[left_clamp].copy())
+            position_task, _ = policy.execution.context.limb_tasks["left_hand"]
+            regrasp_targets.append(position_task.target.copy())
+        obs, _, terminated, truncated, info = env.step(action)
+    names = [record.name for record in policy.execution.log]
+    assert pried_steps == round(PRY_S / 0.005)
+    assert policy.failure == "", policy.failure
+    assert info["is_success"], (info["failure"], names)
+    assert len(policy.execution.retries) == 1
+    assert policy.execution.retries[0].startswith("transfer_left_hand: grasp_lost: right_hand")
+    lost = names.index("regrasp_right_hand")
+    assert names[lost - 1:lost + 3] == ["transfer_left_hand", "regrasp_right_hand",
+                                        "transfer_left_hand", "approach_left_hand"]
+    # Detected within 0.1 s of the pry; held until the jaw is back (the pry lasts 0.6 s).
+    regrasp = policy.execution.log[lost]
+    assert regrasp.start_s - (transfer_from + PRY_AFTER_S) < 0.1
+    assert len(regrasp_left_clamp) * 0.005 >= PRY_S - 0.1
+    # The free hand waits while the grasp is re-established: its target stays put, and the
+    # real clamp stops within a few cm (its momentum, the body leaning on the loose clamp).
+    assert np.ptp(np.array(regrasp_targets), axis=0).max() == 0.0
+    waited = float(np.linalg.norm(regrasp_left_clamp[-1] - regrasp_left_clamp[0]))
+    print(f"grasp lost at {regrasp.start_s:.2f} s, re-established in "
+          f"{len(regrasp_left_clamp) * 0.005:.2f} s; the free clamp moved {waited * 1e3:.1f} mm "
+          "meanwhile")
+    assert waited < 0.03
+    assert info["grasping"] == {"right_hand": "rung_4", "left_hand": "rung_4"}
     env.close()
