@@ -33,10 +33,11 @@ class PlanExecution:
     blocked short of its bar, is retried up to ``grasp_retries`` times per grasp: re-open,
     back off, approach again (and shut). A held clamp that opens during another limb's
     transfer stops the transfer; it is shut again and confirmed (``Regrasp``) before the
-    transfer goes on from where it stopped, up to ``grasp_retries`` times per clamp. Any other primitive that fails (its output is not
-    :data:`expert.fsm.DONE`), or a grasp out of retries, sends the robot to
-    :class:`~expert.climbing_states.SafeHold`, holding its remaining contacts; ``failure``
-    then names the reason, and ``retries`` lists the retried failures.
+    transfer goes on from where it stopped, up to ``grasp_retries`` times per clamp. Any other
+    primitive that fails (its output is not :data:`expert.fsm.DONE`), or a grasp out of
+    retries, sends the robot to :class:`~expert.climbing_states.SafeHold`, holding its
+    remaining contacts; ``failure`` then names the reason, and ``retries`` lists the retried
+    failures.
 
     Args:
         plan: the plan; ``start`` / ``stop``: stance indices, ``start < stop``.

@@ -113,9 +113,9 @@ class PlannerSettings:
             every run.
         transition_force_weight: the contact forces' weight (``PostureWeights.force``) in the
             transition postures of removals, where the limb about to leave is unloaded and the
-            others carry the robot (None: the stances' weight). The stances' default, 1e-6, leaves the forces free: with all
-            contacts held where the stance before put them, the transition then keeps that
-            stance's posture, and on the ladder a hand about to leave hands the other one the
+            others carry the robot (None: the stances' weight). The stances' default, 1e-6,
+            leaves the forces free: with all contacts held where the stance before put them,
+            the transition then keeps that stance's posture, and on the ladder a hand about to leave hands the other one the
             whole pull of a body leaning back (277 N, its shoulder yaw at 64 % of its limit, on
             the iso14122 ladder 0.60 m wide). At 1e-3 the body moves over the feet first (the
             CoM 16 cm nearer the rungs, the pull 164 N, the shoulder yaw below 31 %). Off by
