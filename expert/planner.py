@@ -115,13 +115,14 @@ class PlannerSettings:
             transition postures of removals, where the limb about to leave is unloaded and the
             others carry the robot (None: the stances' weight). The stances' default, 1e-6,
             leaves the forces free: with all contacts held where the stance before put them,
-            the transition then keeps that stance's posture, and on the ladder a hand about to leave hands the other one the
-            whole pull of a body leaning back (277 N, its shoulder yaw at 64 % of its limit, on
-            the iso14122 ladder 0.60 m wide). At 1e-3 the body moves over the feet first (the
-            CoM 16 cm nearer the rungs, the pull 164 N, the shoulder yaw below 31 %). Off by
-            default: in MuJoCo the four-contact shift into such a transition overloads a wrist
-            pitch servo (the real load between the held clamps is set by the servos' strain,
-            not the QP's forces), where the default fails later, in the hand's transfer.
+            the transition then keeps that stance's posture, and on the ladder a hand about to
+            leave hands the other one the whole pull of a body leaning back (277 N, its
+            shoulder yaw at 64 % of its limit, on the iso14122 ladder 0.60 m wide). At 1e-3
+            the body moves over the feet first (the CoM 16 cm nearer the rungs, the pull 164 N,
+            the shoulder yaw below 31 %). Off by default: in MuJoCo the four-contact shift into
+            such a transition overloads a wrist pitch servo (the real load between the held
+            clamps is set by the servos' strain, not the QP's forces), where the default fails
+            later, in the hand's transfer.
     """
 
     weights: PostureWeights = field(default_factory=PostureWeights)
