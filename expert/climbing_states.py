@@ -49,7 +49,10 @@ COLLISION_INFLUENCE_M = 0.05
 FEET_FEEDBACK_GAIN = 1e-4  # [m/(N s)]: 100 N off the plan moves the CoM 1 cm/s
 FEET_FEEDBACK_MAX_M = 0.05
 SOLE_FRAMES = {"right_foot": "r_sole", "left_foot": "l_sole"}
-COMPENSATION_GAIN = 3.0  # K_i / K_p of the compensated CoM and waist tasks [1/s]
+# K_i / K_p of the compensated CoM and waist tasks [1/s]. At 3/s the integrators oscillate on
+# soft ankle bushes (the randomization's 400-5000 N m/rad): the standing robot fell in its first
+# reach at 800 N m/rad and below; at 1/s it mounts at 400 (35.1 s) as at 5000 (25.7 s).
+COMPENSATION_GAIN = 1.0
 COMPENSATION_MAX_OFFSET = 0.05  # [m, rad] on the ladder
 STANDING_COMPENSATION_MAX_OFFSET = 0.1  # [m, rad] (as expert.standing's users found)
 GROUND = (FLOOR, LANDING)
