@@ -4,6 +4,9 @@ does not confirm (a jammed jaw the test provokes), in MuJoCo through LadderMount
 
 from __future__ import annotations
 
+import multiprocessing
+from concurrent.futures import ProcessPoolExecutor
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -75,21 +78,34 @@ def test_expert_plans_once_per_ladder_and_needs_a_reset_first():
     env.close()
 
 
-def test_expert_rollout_is_bit_for_bit_deterministic():
-    def actions(seed: int) -> np.ndarray:
-        env = gym.make("LadderMount-v0", gripper="firm")
-        policy = ExpertPolicy(env)
-        obs, info = env.reset(seed=seed)
-        policy.reset(obs, info)
-        taken = []
-        for _ in range(300):
-            taken.append(policy.act(obs))
-            obs, *_ = env.step(taken[-1])
-        env.close()
-        return np.array(taken)
+def expert_mount_actions(seed: int, steps: int = 300) -> np.ndarray:
+    """The expert's first ``steps`` actions on LadderMount-v0 from ``seed`` (run in a fresh
+    process by the determinism test)."""
+    env = gym.make("LadderMount-v0", gripper="firm")
+    policy = ExpertPolicy(env)
+    obs, info = env.reset(seed=seed)
+    policy.reset(obs, info)
+    taken = []
+    for _ in range(steps):
+        taken.append(policy.act(obs))
+        obs, *_ = env.step(taken[-1])
+    env.close()
+    return np.array(taken)
 
-    first = actions(0)
-    np.testing.assert_array_equal(first, actions(0))
+
+def test_expert_rollout_is_bit_for_bit_deterministic():
+    """The same seed gives the same actions, bit for bit, in two fresh processes (as the
+    tools' workers run episodes). Two rollouts in one process may differ in the last bits:
+    the numerical libraries' vectorized sums round by their arrays' memory alignment, which
+    the first rollout's allocations shift (seen once in CI: one float32 action of 9000, one
+    unit in the last place; the same cause made plans differ, expert/plan_process.py)."""
+    context = multiprocessing.get_context("spawn")
+    runs = []
+    for _ in range(2):
+        with ProcessPoolExecutor(max_workers=1, mp_context=context) as fresh:
+            runs.append(fresh.submit(expert_mount_actions, 0).result())
+    first, second = runs
+    np.testing.assert_array_equal(first, second)
     assert np.ptp(first, axis=0).max() > 0.01  # the expert moves: not a held posture
 
 
