@@ -171,7 +171,7 @@ class Builder:
 
     def clamp(self, hand, side: str, prefix: str) -> None:
         # Stiff contacts between the clamp and a bar (see spec.GRIPPER_CONTACT_SOLREF).
-        contact = dict(solref=fmt(S.GRIPPER_CONTACT_SOLREF), solmix=fmt(S.GRIPPER_CONTACT_SOLMIX))
+        contact = dict(solref=fmt(S.GRIPPER_CONTACT_SOLREF), priority=str(S.GRIPPER_CONTACT_PRIORITY))
         wall_half_z = (G.CAVITY_BASE_DEPTH + 0.02) / 2
         palm_half_x = G.CAVITY_HALF_WIDTH + G.WALL_THICKNESS
         self.geom(hand, f"{side}_palm", COLOR_CLAMP, type="box",

@@ -164,14 +164,14 @@
                         <body name="r_hand" pos="0 0 0">
                           <inertial pos="0 0 -0.12" mass="0.75" diaginertia="0.0012 0.0012 0.0006" />
                           <joint name="R_WRIST_COMPLIANCE_PITCH" type="hinge" axis="0 1 0" range="-0.2 0.2" stiffness="1000" damping="10" armature="0.01" />
-                          <geom name="r_palm" contype="2" conaffinity="1" friction="1.0 0.005 0.0001" rgba="0.85 0.55 0.15 1" type="box" size="0.0475 0.03 0.015" pos="0 0 -0.045" solref="0.004 1" solmix="100" />
-                          <geom name="r_clamp_wall_front" contype="2" conaffinity="1" friction="1.0 0.005 0.0001" rgba="0.85 0.55 0.15 1" type="box" size="0.005 0.03 0.028" pos="0.0425 0 -0.078" solref="0.004 1" solmix="100" />
-                          <geom name="r_clamp_wall_back" contype="2" conaffinity="1" friction="1.0 0.005 0.0001" rgba="0.85 0.55 0.15 1" type="box" size="0.005 0.03 0.028" pos="-0.0425 0 -0.078" solref="0.004 1" solmix="100" />
+                          <geom name="r_palm" contype="2" conaffinity="1" friction="1.0 0.005 0.0001" rgba="0.85 0.55 0.15 1" type="box" size="0.0475 0.03 0.015" pos="0 0 -0.045" solref="0.004 1" priority="1" />
+                          <geom name="r_clamp_wall_front" contype="2" conaffinity="1" friction="1.0 0.005 0.0001" rgba="0.85 0.55 0.15 1" type="box" size="0.005 0.03 0.028" pos="0.0425 0 -0.078" solref="0.004 1" priority="1" />
+                          <geom name="r_clamp_wall_back" contype="2" conaffinity="1" friction="1.0 0.005 0.0001" rgba="0.85 0.55 0.15 1" type="box" size="0.005 0.03 0.028" pos="-0.0425 0 -0.078" solref="0.004 1" priority="1" />
                           <site name="r_gripper" pos="0 0 -0.078" size="0.01" rgba="1 0 0 0.5" group="4" />
                           <body name="RARM_LINK6" pos="0.0475 0 -0.101">
                             <inertial pos="-0.04 0 0" mass="0.25" diaginertia="0.00015 0.00025 0.00015" />
                             <joint name="RARM_JOINT6" type="hinge" axis="0 -1 0" range="0.321288589 1.6" armature="0.002" damping="0.02" actuatorfrcrange="-9.5 9.5" solreflimit="0.004 1" />
-                            <geom name="r_clamp_jaw" contype="2" conaffinity="1" friction="1.0 0.005 0.0001" rgba="0.85 0.55 0.15 1" type="box" size="0.04 0.03 0.005" pos="-0.043 0 0" solref="0.004 1" solmix="100" />
+                            <geom name="r_clamp_jaw" contype="2" conaffinity="1" friction="1.0 0.005 0.0001" rgba="0.85 0.55 0.15 1" type="box" size="0.04 0.03 0.005" pos="-0.043 0 0" solref="0.004 1" priority="1" />
                           </body>
                         </body>
                       </body>
@@ -209,14 +209,14 @@
                         <body name="l_hand" pos="0 0 0">
                           <inertial pos="0 0 -0.12" mass="0.75" diaginertia="0.0012 0.0012 0.0006" />
                           <joint name="L_WRIST_COMPLIANCE_PITCH" type="hinge" axis="0 1 0" range="-0.2 0.2" stiffness="1000" damping="10" armature="0.01" />
-                          <geom name="l_palm" contype="2" conaffinity="1" friction="1.0 0.005 0.0001" rgba="0.85 0.55 0.15 1" type="box" size="0.0475 0.03 0.015" pos="0 0 -0.045" solref="0.004 1" solmix="100" />
-                          <geom name="l_clamp_wall_front" contype="2" conaffinity="1" friction="1.0 0.005 0.0001" rgba="0.85 0.55 0.15 1" type="box" size="0.005 0.03 0.028" pos="0.0425 0 -0.078" solref="0.004 1" solmix="100" />
-                          <geom name="l_clamp_wall_back" contype="2" conaffinity="1" friction="1.0 0.005 0.0001" rgba="0.85 0.55 0.15 1" type="box" size="0.005 0.03 0.028" pos="-0.0425 0 -0.078" solref="0.004 1" solmix="100" />
+                          <geom name="l_palm" contype="2" conaffinity="1" friction="1.0 0.005 0.0001" rgba="0.85 0.55 0.15 1" type="box" size="0.0475 0.03 0.015" pos="0 0 -0.045" solref="0.004 1" priority="1" />
+                          <geom name="l_clamp_wall_front" contype="2" conaffinity="1" friction="1.0 0.005 0.0001" rgba="0.85 0.55 0.15 1" type="box" size="0.005 0.03 0.028" pos="0.0425 0 -0.078" solref="0.004 1" priority="1" />
+                          <geom name="l_clamp_wall_back" contype="2" conaffinity="1" friction="1.0 0.005 0.0001" rgba="0.85 0.55 0.15 1" type="box" size="0.005 0.03 0.028" pos="-0.0425 0 -0.078" solref="0.004 1" priority="1" />
                           <site name="l_gripper" pos="0 0 -0.078" size="0.01" rgba="1 0 0 0.5" group="4" />
                           <body name="LARM_LINK6" pos="0.0475 0 -0.101">
                             <inertial pos="-0.04 0 0" mass="0.25" diaginertia="0.00015 0.00025 0.00015" />
                             <joint name="LARM_JOINT6" type="hinge" axis="0 -1 0" range="0.321288589 1.6" armature="0.002" damping="0.02" actuatorfrcrange="-9.5 9.5" solreflimit="0.004 1" />
-                            <geom name="l_clamp_jaw" contype="2" conaffinity="1" friction="1.0 0.005 0.0001" rgba="0.85 0.55 0.15 1" type="box" size="0.04 0.03 0.005" pos="-0.043 0 0" solref="0.004 1" solmix="100" />
+                            <geom name="l_clamp_jaw" contype="2" conaffinity="1" friction="1.0 0.005 0.0001" rgba="0.85 0.55 0.15 1" type="box" size="0.04 0.03 0.005" pos="-0.043 0 0" solref="0.004 1" priority="1" />
                           </body>
                         </body>
                       </body>

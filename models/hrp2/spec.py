@@ -85,11 +85,12 @@ GRIPPER_ARMATURE_KG_M2 = 0.002  # plausible
 GRIPPER_COMMAND_BELOW_STOP_RAD = 0.4  # commands below the stop press the jaw shut at full force
 # plausible: contacts of the clamp (palm, walls, jaw) are stiff, as steel on steel: a 4 ms time
 # constant (MuJoCo's default 20 ms let a bar sink about 1 cm into the 10 mm lip under a 900 N
-# pull, and pass through it at 1350 N, below the firm clamp's strength; now about 1 mm at 1.5 kN). The large solmix makes a clamp
-# contact use these values rather than the average with the bar's; friction is unaffected (MuJoCo
-# takes the larger of the two geoms' frictions).
+# pull, and pass through it at 1350 N, below the firm clamp's strength; now about 1 mm at 1.5
+# kN). The clamp geoms' priority, above the ladder's 0, makes a clamp contact take the clamp's
+# solref, solimp, friction and condim rather than a mix with the bar's (the friction is the
+# clamp's 1.0, at least the ladder's nominal 0.8).
 GRIPPER_CONTACT_SOLREF = (0.004, 1.0)
-GRIPPER_CONTACT_SOLMIX = 100.0
+GRIPPER_CONTACT_PRIORITY = 1
 
 # --- geometry (reference: offsets between joint frames) ---------------------------------------
 
