@@ -53,6 +53,7 @@ SOLE_FRAMES = {"right_foot": "r_sole", "left_foot": "l_sole"}
 # soft ankle bushes (the randomization's 400-5000 N m/rad): the standing robot fell in its first
 # reach at 800 N m/rad and below; at 1/s it mounts at 400 (35.1 s) as at 5000 (25.7 s).
 COMPENSATION_GAIN = 1.0
+COM_ROCKING_DAMPING_S = 0.2  # standing: ComplianceCompensation.damp_com
 COMPENSATION_MAX_OFFSET = 0.05  # [m, rad] on the ladder
 STANDING_COMPENSATION_MAX_OFFSET = 0.1  # [m, rad] (as expert.standing's users found)
 GROUND = (FLOOR, LANDING)
@@ -95,8 +96,6 @@ class ClimbContext:
     # Per contact, the force [N, world] the plan expects it to carry now.
     planned_forces: dict[str, np.ndarray] = field(default_factory=dict)
     feet_feedback_gain: float = FEET_FEEDBACK_GAIN
-    # Per force sensor site, the weight [N, world] of the limb's part beyond it.
-    sensor_weights: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
     exempt: list[LimbContact] = field(default_factory=list)  # limbs touching outside the QP
 
     @classmethod
@@ -146,13 +145,14 @@ class ClimbContext:
         (:mod:`expert.standing`); on the ladder, the waist only, the CoM's set point following
         the soles' planned forces instead (:meth:`feet_force_feedback`)."""
         compensation = self.controller.compensation
-        compensation.integral_gains.clear()
+        compensation.reset()
         self.com.error_offset = 0.0
         self.waist.error_offset = 0.0
         if self.standing:
             self.com.weight, self.waist.weight = 1000.0, 100.0
             compensation.max_offset = STANDING_COMPENSATION_MAX_OFFSET
             compensation.compensate("com", COMPENSATION_GAIN)
+            compensation.damp_com(COM_ROCKING_DAMPING_S)
         else:
             self.com.weight, self.waist.weight = 100.0, 10.0
             compensation.max_offset = COMPENSATION_MAX_OFFSET
@@ -176,14 +176,8 @@ class ClimbContext:
         return measured - self._beyond_sensor_weight(site)
 
     def _beyond_sensor_weight(self, site: str) -> np.ndarray:
-        cache = self.sensor_weights
-        if site not in cache:
-            model = self.robot.model
-            data = model.createData()
-            pin.computeSubtreeMasses(model, data)
-            mass = data.mass[model.frames[model.getFrameId(site)].parentJoint]
-            cache[site] = mass * model.gravity.linear  # its weight, world axes
-        return cache[site]
+        """(3,) the weight [N], world axes, of the robot's part beyond ``site``'s sensor."""
+        return self.robot.sensor_masses_kg[site] * self.robot.model.gravity.linear
 
     def support(self) -> Stance:
         """The stance of the QP's contacts now."""
@@ -460,6 +454,7 @@ HAND_BEHIND_LADDER_M = 0.12  # a free clamp crosses over this far behind the lad
 HAND_REACH_M = 0.005  # the model's clamp this close to its planned placement: shut it
 HAND_LATERAL_ADMITTANCE = 5e-4  # [m/(N s)]: the clamp yields sideways to the bar's push
 HAND_INSERT_TIMEOUT_S = 2.0
+APPROACH_TILT_BLEND_S = 1.0  # an approach's targets take in the robot's estimated turn this fast
 HAND_OVERSHOOT_M = 0.03  # a clamp's approach target goes this far past its planned placement
 # A sole's: the robot hanging from its clamps sags several cm below the rigid model.
 FOOT_OVERSHOOT_M = 0.05
@@ -653,7 +648,9 @@ class Approach(TimedState):
     planned placement and up to HAND_OVERSHOOT_M past it (its jaw wide open): done when the bar
     presses the palm (``threshold_n`` against the approach for HAND_PALM_TOUCH_S; a push
     sideways, the bar on a wall's edge, slides the clamp off the edge instead) or when the
-    model's clamp is at the placement; "clamp_blocked" when neither happens in time."""
+    model's clamp is at the placement; "clamp_blocked" when neither happens in time. The path
+    is the real limb's: its points go to the model through the estimated turn of the robot on
+    its compliance (:meth:`model_target`)."""
 
     def __init__(self, limb: str, target: PlannedContact, speed_m_s: float = 0.05,
                  threshold_n: float | None = None,
@@ -681,10 +678,23 @@ class Approach(TimedState):
         self.side_shift = np.zeros(3)
         self.touch_s = 0.0
 
+    def model_target(self, context: ClimbContext, world_point: np.ndarray) -> np.ndarray:
+        """The model's target for the limb to be at ``world_point``: the estimated turn of the
+        robot on its compliance undone (:meth:`ComplianceCompensation.model_point`), blended
+        in over APPROACH_TILT_BLEND_S from the transfer's end, which left the turn in. Only
+        while the robot stands on its soles alone: the estimate turns the whole robot about
+        its supports, which the ankle bushes do, but not a body hanging from shut clamps."""
+        if any(name in HANDS for name in context.controller.qp.contacts):
+            return world_point
+        blend = smoothstep(min(self.elapsed_s / APPROACH_TILT_BLEND_S, 1.0))
+        mapped = context.controller.compensation.model_point(world_point)
+        return world_point + blend * (mapped - world_point)
+
     def run(self, context: ClimbContext, sensed: dict) -> bool:
         self.tick(context)
         travelled = min(self.speed * self.elapsed_s, self.length + self.overshoot)
-        self.position.set_target(self.begin + travelled * self.direction)
+        path_point = self.begin + travelled * self.direction
+        self.position.set_target(self.model_target(context, path_point))
         force_world = context.external_force(self.limb, sensed)
         force = float(np.linalg.norm(force_world))
         if self.is_hand:
@@ -694,9 +704,10 @@ class Approach(TimedState):
             axial = -float(force_world @ self.direction)
             lateral = force_world + axial * self.direction
             self.side_shift += HAND_LATERAL_ADMITTANCE * lateral * context.controller.dt
-            self.position.set_target(self.position.target + self.side_shift)
-            error = np.linalg.norm(self.target.placement_world[:3, 3] + self.side_shift
-                                   - context.frame_placement(self.target.frame).translation)
+            self.position.set_target(self.model_target(context, path_point + self.side_shift))
+            goal = self.model_target(context, self.target.placement_world[:3, 3]
+                                     + self.side_shift)
+            error = np.linalg.norm(goal - context.frame_placement(self.target.frame).translation)
             self.touch_s = self.touch_s + context.controller.dt if axial >= self.threshold else 0.0
             if self.touch_s >= HAND_PALM_TOUCH_S:
                 return True  # the palm on the bar

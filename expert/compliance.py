@@ -32,12 +32,17 @@ class ComplianceEstimator:
     def __init__(self, robot: RobotModel) -> None:
         self.robot = robot
         self.imu_frame = robot.frame_id("imu")
+        # The last estimate's turn of the model: its rotation vector [rad] (world axes) and the
+        # point [m] it turns about.
+        self.tilt_rad = np.zeros(3)
+        self.pivot_m = np.zeros(3)
 
     def estimate(self, imu_quaternion_wxyz: np.ndarray, contact_frames: list[str]) -> np.ndarray:
         """The estimated configuration (nq,), from the model's last update()."""
         robot = self.robot
         q = robot.q.copy()
         if not contact_frames:
+            self.tilt_rad = np.zeros(3)
             return q
         data = robot.data
         w, x, y, z = imu_quaternion_wxyz
@@ -50,6 +55,7 @@ class ComplianceEstimator:
             tilt *= MAX_TILT_CORRECTION_RAD / angle
         rotation = pin.exp3(tilt)
         pivot = np.mean([data.oMf[robot.frame_id(f)].translation for f in contact_frames], axis=0)
+        self.tilt_rad, self.pivot_m = tilt, pivot
         base = pin.XYZQUATToSE3(q[:7])
         turned = pin.SE3(rotation @ base.rotation, pivot + rotation @ (base.translation - pivot))
         q[:7] = pin.SE3ToXYZQUAT(turned)
@@ -64,10 +70,19 @@ class ComplianceCompensation:
             data).
         max_offset: bound of each offset component [task units], so a wrong estimate cannot run
             the model away.
+        tilt_filter_s: time constant [s] of the low-pass filter on the estimated turn that
+            :meth:`model_point` undoes (the IMU's noise, about 4 mrad, is 4 mm at a hand).
     """
 
-    def __init__(self, robot: RobotModel, max_offset: float = 0.05) -> None:
+    def __init__(self, robot: RobotModel, max_offset: float = 0.05,
+                 tilt_filter_s: float = 0.2) -> None:
         self.estimator = ComplianceEstimator(robot)
+        self.robot = robot
+        self.tilt_filter_s = tilt_filter_s
+        self.com_damping_s = 0.0
+        self._damping_offsets: dict[str, np.ndarray] = {}  # the part of error_offset it set
+        self._tilt_rad: np.ndarray | None = None  # filtered, None before the first estimate
+        self._pivot_m = np.zeros(3)
         self.estimate_robot = dataclasses.replace(robot, data=robot.model.createData())
         self.integral_gains: dict[str, float] = {}
         self.max_offset = max_offset
@@ -78,16 +93,72 @@ class ComplianceCompensation:
         """Compensates the task ``name`` with K_i / K_p = ``integral_gain`` [1/s]."""
         self.integral_gains[name] = float(integral_gain)
 
+    def damp_com(self, damping_s: float) -> None:
+        """Damps the robot's rocking on its compliance through the compensated task "com":
+        its set point moves by -``damping_s`` [s] times the CoM velocity [m/s] that the turn
+        of the robot about its supports adds (the IMU's gyro less the model's chest angular
+        velocity, about the supports). The integral term alone lags the rocking by a quarter
+        period and, on soft ankle bushes (below about 800 N m/rad), makes it grow until the
+        robot falls; the rate term gives the gravity torque the damping the bushes lack."""
+        self.com_damping_s = float(damping_s)
+
+    def reset(self) -> None:
+        """No task compensated, no damping (the tasks' error offsets are the caller's)."""
+        self.integral_gains.clear()
+        self.com_damping_s = 0.0
+        self._damping_offsets.clear()
+
     def update(self, tasks: dict[str, Task], imu_quaternion_wxyz: np.ndarray,
-               contact_frames: list[str], dt: float) -> None:
+               contact_frames: list[str], dt: float,
+               imu_gyro_rad_s: np.ndarray | None = None) -> None:
+        """One tick, after the model's update(): the estimate, the offsets of the compensated
+        tasks, the CoM's damping (``imu_gyro_rad_s``: the gyro, IMU frame)."""
         if not (self.enabled and self.integral_gains):
             return
         self.q_estimate = self.estimator.estimate(imu_quaternion_wxyz, contact_frames)
         self.estimate_robot.update_kinematics(self.q_estimate)
+        estimator = self.estimator
+        if self._tilt_rad is None:
+            self._tilt_rad, self._pivot_m = estimator.tilt_rad.copy(), estimator.pivot_m.copy()
+        else:
+            a = min(1.0, dt / self.tilt_filter_s)
+            self._tilt_rad += a * (estimator.tilt_rad - self._tilt_rad)
+            self._pivot_m += a * (estimator.pivot_m - self._pivot_m)
         for name, gain in self.integral_gains.items():
             task = tasks.get(name)
             if task is None:
                 continue
             error = task.compute_error(self.estimate_robot)
-            offset = task.error_offset + gain * dt * error
-            task.error_offset = np.clip(offset, -self.max_offset, self.max_offset)
+            integral = task.error_offset - self._damping_offsets.get(name, 0.0)
+            integral = np.clip(integral + gain * dt * error, -self.max_offset, self.max_offset)
+            damping = 0.0
+            if name == "com" and self.com_damping_s > 0.0 and imu_gyro_rad_s is not None:
+                damping = np.clip(-self.com_damping_s * self._rocking_com_velocity(
+                    imu_quaternion_wxyz, imu_gyro_rad_s), -self.max_offset, self.max_offset)
+            self._damping_offsets[name] = damping
+            task.error_offset = integral + damping
+
+    def _rocking_com_velocity(self, imu_quaternion_wxyz: np.ndarray,
+                              imu_gyro_rad_s: np.ndarray) -> np.ndarray:
+        """(3,) [m/s] the CoM velocity the real robot's turn about its supports adds to the
+        model's: the turn's rate (roll and pitch: the measured chest angular velocity, world
+        axes, less the model's) crossed with the CoM's lever about the pivot."""
+        robot = self.robot
+        w, x, y, z = imu_quaternion_wxyz
+        measured = pin.Quaternion(w, x, y, z).normalized().toRotationMatrix()
+        model_rate = pin.getFrameVelocity(robot.model, robot.data, self.estimator.imu_frame,
+                                          pin.LOCAL_WORLD_ALIGNED).angular
+        rate = measured @ np.asarray(imu_gyro_rad_s, dtype=float) - model_rate
+        rate[2] = 0.0
+        return np.cross(rate, robot.data.com[0] - self.estimator.pivot_m)
+
+    def model_point(self, world_point: np.ndarray) -> np.ndarray:
+        """(3,) where a point of the robot must be in the model [m] for the real robot's to be
+        at ``world_point``: the estimated turn of the real robot about its supports (filtered)
+        undone. A free limb's target goes through it, which the error offsets of the core tasks
+        cannot do for it: a soft ankle tilting the robot by 0.03 rad puts a hand 1.1 m up 3 cm
+        off its bar. ``world_point`` itself while the compensation is off or has no estimate."""
+        if not self.enabled or self._tilt_rad is None:
+            return np.asarray(world_point, dtype=float)
+        rotation = pin.exp3(self._tilt_rad)
+        return self._pivot_m + rotation.T @ (np.asarray(world_point, dtype=float) - self._pivot_m)

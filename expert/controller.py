@@ -193,7 +193,8 @@ class Controller:
         # The estimate turns the model about its supports: the soles, and on the ladder the
         # clamps too (a body hanging from its hands turns about them as much as about a foot).
         pivots = [c.frame for c in self.qp.contacts.values()]
-        self.compensation.update(self.qp.tasks, sensed["imu_orientation"], pivots, self.dt)
+        self.compensation.update(self.qp.tasks, sensed["imu_orientation"], pivots, self.dt,
+                                 sensed["imu_gyro"])
         solution = self.qp.solve()
         elapsed = time.perf_counter() - start
         if solution.status is QPStatus.SOLVED:

@@ -27,6 +27,18 @@ from models.hrp2 import (
 )
 
 BODY_JOINTS = tuple(name for name in SERVO_JOINTS if name not in GRIPPER_JOINTS)
+FORCE_SENSOR_SUFFIX = "_ft"  # the MJCF sites of the ankle and wrist force sensors
+
+
+def masses_beyond_sensors(full: pin.Model) -> dict[str, float]:
+    """The mass [kg] beyond each force sensor site of ``full``, the model with its compliance
+    hinges: the subtree of the site's joint (a sensor sits on its bush, just past the
+    compliance hinge). The rigid model merges the bush into the link before it, whose mass
+    the sensor does not carry (0.46 kg of a wrist's 1.48 kg, 1.64 kg of an ankle's 2.17 kg)."""
+    data = full.createData()
+    pin.computeSubtreeMasses(full, data)
+    return {frame.name: float(data.mass[frame.parentJoint]) for frame in full.frames
+            if frame.type == pin.OP_FRAME and frame.name.endswith(FORCE_SENSOR_SUFFIX)}
 
 
 @dataclass
@@ -40,6 +52,9 @@ class RobotModel:
         servo_of_body_joint: (28,) index in SERVO_JOINTS of each body joint.
         gripper_servos: (2,) index in SERVO_JOINTS of the right and left jaws.
         actuated_v: (28,) the v indices the servos drive (all but the free flyer's 6).
+        sensor_masses_kg: per force-sensor site (r_wrist_ft, l_ankle_ft, ...), the mass [kg]
+            of the part of the robot beyond it, whose weight the sensor reads when its limb
+            touches nothing.
     """
 
     model: pin.Model
@@ -49,6 +64,7 @@ class RobotModel:
     servo_of_body_joint: np.ndarray
     gripper_servos: np.ndarray
     actuated_v: np.ndarray
+    sensor_masses_kg: dict[str, float] = field(default_factory=dict)
     q: np.ndarray | None = None  # the configuration of the last update()
     v: np.ndarray | None = None
     # Per-tick look-ups made once: frame ids by name, and the mass matrix's strict lower
@@ -78,6 +94,7 @@ class RobotModel:
             servo_of_body_joint=np.array([SERVO_JOINTS.index(n) for n in BODY_JOINTS]),
             gripper_servos=np.array([SERVO_JOINTS.index(n) for n in GRIPPER_JOINTS]),
             actuated_v=np.arange(6, model.nv),
+            sensor_masses_kg=masses_beyond_sensors(full),
         )
 
     @property

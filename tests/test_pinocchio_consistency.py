@@ -92,3 +92,35 @@ def test_limits_agree(models):
         idx_v = pin_model.idx_vs[pin_model.getJointId(mj_model.joint(joint).name)]
         assert pin_model.effortLimit[idx_v] == pytest.approx(mj_model.actuator_forcerange[a, 1])
         assert np.isfinite(pin_model.velocityLimit[idx_v])
+
+
+def test_a_free_limbs_force_sensor_reads_the_weight_the_controller_subtracts():
+    """At the mount's start the hands touch nothing: each wrist sensor reads the weight of the
+    part beyond it, which the controller's rigid model (its bush merged into the wrist link)
+    must know apart from the link before the sensor (0.46 kg, 4.5 N, were counted once)."""
+    import gymnasium as gym
+
+    import ladder_env  # noqa: F401
+    from expert.controller import Controller
+
+    env = gym.make("LadderMount-v0")
+    observation, _ = env.reset(seed=0)
+    controller = Controller()
+    controller.reset_standing(observation)
+    for _ in range(100):  # 0.5 s: the soles land (the robot starts on them, at zero force)
+        observation, *_ = env.step(controller.step(observation))
+    robot = controller.robot
+    robot.update_kinematics(controller.q)
+    sensed = controller.parse(observation)
+    for side, field in (("r", "wrench_right_wrist"), ("l", "wrench_left_wrist")):
+        site = f"{side}_wrist_ft"
+        rotation = robot.data.oMf[robot.frame_id(site)].rotation
+        weight = robot.sensor_masses_kg[site] * robot.model.gravity.linear
+        residual = rotation @ sensed[field][:3] - weight
+        assert np.linalg.norm(residual) < 0.5, (site, residual)
+    model = env.unwrapped.model
+    for site, mass in robot.sensor_masses_kg.items():  # the ankles' too, as MuJoCo has them
+        body = model.site_bodyid[model.site(site).id]
+        assert mass == pytest.approx(model.body_subtreemass[body], abs=1e-9), site
+    assert len(robot.sensor_masses_kg) == 4
+    env.close()
