@@ -24,6 +24,11 @@ from expert.robot_model import RobotModel
 from expert.tasks import Task
 
 MAX_TILT_CORRECTION_RAD = 0.3  # beyond this the estimate is not a compliance but a fall
+# The rocking damping's CoM velocity is filtered (the servos' lag behind the model during a fast
+# arm motion reads as rocking too) and its set-point shift bounded: unbounded, or at 10 mm, the
+# stiff-ankled mount drove a servo to its torque limit; 5 mm damps 420 N m/rad bushes as well.
+ROCKING_FILTER_S = 0.05
+ROCKING_MAX_OFFSET_M = 0.005
 
 
 class ComplianceEstimator:
@@ -81,6 +86,7 @@ class ComplianceCompensation:
         self.tilt_filter_s = tilt_filter_s
         self.com_damping_s = 0.0
         self._damping_offsets: dict[str, np.ndarray] = {}  # the part of error_offset it set
+        self._rocking_velocity = np.zeros(3)  # filtered [m/s]
         self._tilt_rad: np.ndarray | None = None  # filtered, None before the first estimate
         self._pivot_m = np.zeros(3)
         self.estimate_robot = dataclasses.replace(robot, data=robot.model.createData())
@@ -107,6 +113,7 @@ class ComplianceCompensation:
         self.integral_gains.clear()
         self.com_damping_s = 0.0
         self._damping_offsets.clear()
+        self._rocking_velocity = np.zeros(3)
 
     def update(self, tasks: dict[str, Task], imu_quaternion_wxyz: np.ndarray,
                contact_frames: list[str], dt: float,
@@ -133,8 +140,11 @@ class ComplianceCompensation:
             integral = np.clip(integral + gain * dt * error, -self.max_offset, self.max_offset)
             damping = 0.0
             if name == "com" and self.com_damping_s > 0.0 and imu_gyro_rad_s is not None:
-                damping = np.clip(-self.com_damping_s * self._rocking_com_velocity(
-                    imu_quaternion_wxyz, imu_gyro_rad_s), -self.max_offset, self.max_offset)
+                velocity = self._rocking_com_velocity(imu_quaternion_wxyz, imu_gyro_rad_s)
+                a = min(1.0, dt / ROCKING_FILTER_S)
+                self._rocking_velocity += a * (velocity - self._rocking_velocity)
+                damping = np.clip(-self.com_damping_s * self._rocking_velocity,
+                                  -ROCKING_MAX_OFFSET_M, ROCKING_MAX_OFFSET_M)
             self._damping_offsets[name] = damping
             task.error_offset = integral + damping
 
