@@ -41,17 +41,19 @@ class ComplianceEstimator:
         # point [m] it turns about.
         self.tilt_rad = np.zeros(3)
         self.pivot_m = np.zeros(3)
+        self.measured_rotation = np.eye(3)  # the IMU's attitude, world axes
 
     def estimate(self, imu_quaternion_wxyz: np.ndarray, contact_frames: list[str]) -> np.ndarray:
         """The estimated configuration (nq,), from the model's last update()."""
         robot = self.robot
         q = robot.q.copy()
+        w, x, y, z = imu_quaternion_wxyz
+        self.measured_rotation = measured = pin.Quaternion(w, x, y, z).normalized(
+        ).toRotationMatrix()
         if not contact_frames:
             self.tilt_rad = np.zeros(3)
             return q
         data = robot.data
-        w, x, y, z = imu_quaternion_wxyz
-        measured = pin.Quaternion(w, x, y, z).normalized().toRotationMatrix()
         model = data.oMf[self.imu_frame].rotation
         tilt = pin.log3(measured @ model.T)  # world-frame rotation vector, model to measured
         tilt[2] = 0.0  # keep roll and pitch: a real IMU's yaw drifts
@@ -140,7 +142,7 @@ class ComplianceCompensation:
             integral = np.clip(integral + gain * dt * error, -self.max_offset, self.max_offset)
             damping = 0.0
             if name == "com" and self.com_damping_s > 0.0 and imu_gyro_rad_s is not None:
-                velocity = self._rocking_com_velocity(imu_quaternion_wxyz, imu_gyro_rad_s)
+                velocity = self._rocking_com_velocity(imu_gyro_rad_s)
                 a = min(1.0, dt / ROCKING_FILTER_S)
                 self._rocking_velocity += a * (velocity - self._rocking_velocity)
                 damping = np.clip(-self.com_damping_s * self._rocking_velocity,
@@ -148,14 +150,13 @@ class ComplianceCompensation:
             self._damping_offsets[name] = damping
             task.error_offset = integral + damping
 
-    def _rocking_com_velocity(self, imu_quaternion_wxyz: np.ndarray,
-                              imu_gyro_rad_s: np.ndarray) -> np.ndarray:
+    def _rocking_com_velocity(self, imu_gyro_rad_s: np.ndarray) -> np.ndarray:
         """(3,) [m/s] the CoM velocity the real robot's turn about its supports adds to the
         model's: the turn's rate (roll and pitch: the measured chest angular velocity, world
-        axes, less the model's) crossed with the CoM's lever about the pivot."""
+        axes, less the model's) crossed with the CoM's lever about the pivot (the estimate's
+        of this tick)."""
         robot = self.robot
-        w, x, y, z = imu_quaternion_wxyz
-        measured = pin.Quaternion(w, x, y, z).normalized().toRotationMatrix()
+        measured = self.estimator.measured_rotation
         model_rate = pin.getFrameVelocity(robot.model, robot.data, self.estimator.imu_frame,
                                           pin.LOCAL_WORLD_ALIGNED).angular
         rate = measured @ np.asarray(imu_gyro_rad_s, dtype=float) - model_rate
