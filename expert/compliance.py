@@ -105,9 +105,10 @@ class ComplianceCompensation:
         """Damps the robot's rocking on its compliance through the compensated task "com":
         its set point moves by -``damping_s`` [s] times the CoM velocity [m/s] that the turn
         of the robot about its supports adds (the IMU's gyro less the model's chest angular
-        velocity, about the supports). The integral term alone lags the rocking by a quarter
-        period and, on soft ankle bushes (below about 800 N m/rad), makes it grow until the
-        robot falls; the rate term gives the gravity torque the damping the bushes lack."""
+        velocity, about the supports), filtered over ROCKING_FILTER_S and bounded by
+        ROCKING_MAX_OFFSET_M. The integral term alone lags the rocking and, on the softest
+        bushes of the reference's range (400-500 N m/rad), lets it grow until the robot falls;
+        the rate term gives the gravity torque the damping the bushes lack."""
         self.com_damping_s = float(damping_s)
 
     def reset(self) -> None:
