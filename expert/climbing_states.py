@@ -694,7 +694,6 @@ class Approach(TimedState):
         self.tick(context)
         travelled = min(self.speed * self.elapsed_s, self.length + self.overshoot)
         path_point = self.begin + travelled * self.direction
-        self.position.set_target(self.model_target(context, path_point))
         force_world = context.external_force(self.limb, sensed)
         force = float(np.linalg.norm(force_world))
         if self.is_hand:
@@ -718,6 +717,7 @@ class Approach(TimedState):
                                 f"bar, {force:.0f} N on it")
                 return True
             return False
+        self.position.set_target(self.model_target(context, path_point))
         if force >= self.threshold:
             return True
         if travelled >= self.length + self.overshoot:
