@@ -170,8 +170,8 @@ class Controller:
                 f"observation must be a vector of at least {self.observation_size} values "
                 f"(the sensed and task fields), got shape {obs.shape}")
         fields = {name: obs[s] for name, s in self.structure.items()}
-        bad = [name for name, values in fields.items() if not np.all(np.isfinite(values))]
-        if bad:
+        if not np.isfinite(obs[:self.observation_size]).all():  # one check; names on failure
+            bad = [name for name, values in fields.items() if not np.all(np.isfinite(values))]
             raise InvalidObservationError(f"observation fields {bad} hold NaN or infinite values")
         return fields
 

@@ -112,17 +112,23 @@ class PlannerSettings:
             limit). Counted, not timed, so a budget stops the same search at the same place on
             every run.
         transition_force_weight: the contact forces' weight (``PostureWeights.force``) in the
-            transition postures of removals, where the limb about to leave is unloaded and the
-            others carry the robot (None: the stances' weight). The stances' default, 1e-6,
-            leaves the forces free: with all contacts held where the stance before put them,
-            the transition then keeps that stance's posture, and on the ladder a hand about to
-            leave hands the other one the whole pull of a body leaning back (277 N, its
-            shoulder yaw at 64 % of its limit, on the iso14122 ladder 0.60 m wide). At 1e-3
-            the body moves over the feet first (the CoM 16 cm nearer the rungs, the pull 164 N,
-            the shoulder yaw below 31 %). Off by default: in MuJoCo the four-contact shift into
-            such a transition overloads a wrist pitch servo (the real load between the held
+            transition postures, where the limb about to leave (a removal) or about to arrive
+            (an addition: the posture the body holds while that limb is carried) is unloaded
+            and the others carry the robot (None: the stances' weight). The stances' default,
+            1e-6, leaves the forces free: with all contacts held where the stance before put
+            them, the transition then keeps that stance's posture, and on the ladder a hand
+            about to leave hands the other one the whole pull of a body leaning back (277 N,
+            its shoulder yaw at 64 % of its limit, on the iso14122 ladder 0.60 m wide). At
+            1e-3 the body moves over the feet first (the CoM 16 cm nearer the rungs, the pull
+            164 N, the shoulder yaw below 31 %); the posture the body holds while the right
+            hand is carried from rung 4 to rung 5 then has the left hand pull 163 N instead of
+            245 N. Off by default: in MuJoCo the four-contact shift into such a transition
+            overloads a wrist pitch servo in the full climb (the real load between the held
             clamps is set by the servos' strain, not the QP's forces), where the default fails
-            later, in the hand's transfer.
+            later, in the hand's transfer. Started in the planned four-contact stance (measured
+            2026-12-17) both time out in the hand's unload, 25-33 N left on it; with the
+            unload accepted at 45 N both fail in the hand's transfer, the body rolling onto
+            the held hand's foot until that wrist's yaw servo switches off.
     """
 
     weights: PostureWeights = field(default_factory=PostureWeights)
@@ -379,7 +385,7 @@ def _solve_transition(ctx: _Context, stances: list[Stance],
     larger_problem, larger_result = solved[larger]
     placements = _frame_placements(ctx.robot, larger_result.q, larger_problem, union)
     problem = ctx.problem(union, placements)
-    if change.kind == "remove" and ctx.settings.transition_force_weight is not None:
+    if ctx.settings.transition_force_weight is not None:
         problem.weights = replace(problem.weights, force=ctx.settings.transition_force_weight)
     smaller = index if larger == index - 1 else index - 1
     others = _frame_placements(ctx.robot, solved[smaller][1].q, solved[smaller][0],

@@ -207,8 +207,9 @@ def test_impossible_ladders_and_bad_input_are_refused():
 def test_a_transition_force_weight_moves_the_body_over_the_feet_before_a_hand_leaves(robot):
     """The first hand to leave the ladder's rung 4 (both feet on rung 1): with the contact
     forces weighted in the removal's transition posture, the hand that stays pulls less and
-    the CoM is nearer the rungs than in the default transition (the stance before's posture).
-    """
+    the CoM is nearer the rungs than in the default transition (the stance before's posture);
+    so does the hand that stays in the posture the body holds while the other is carried to
+    its next rung (the addition's transition)."""
     stances = climbing_sequence(ISO, target_rung=2)
     removal = next(i for i, (a, b) in enumerate(zip(stances, stances[1:]), start=1)
                    if a.change_to(b).kind == "remove" and not a.change_to(b).contact.is_foot
@@ -219,18 +220,23 @@ def test_a_transition_force_weight_moves_the_body_over_the_feet_before_a_hand_le
     results = {}
     for weight in (None, 1e-3):
         settings = PlannerSettings(transition_force_weight=weight)
-        plan = plan_stances(ISO, stances[:removal + 1], jaw_stop_rad=JAW_STOP, robot=robot,
+        plan = plan_stances(ISO, stances[:removal + 2], jaw_stop_rad=JAW_STOP, robot=robot,
                             settings=settings)
         assert check_plan(plan, robot).passed
         transition = plan.stances[removal].transition
         pull = float(transition.contact(stays).forces_world.sum(axis=0)[0])  # towards the rungs
         data = robot.model.createData()
         com_x = float(pin.centerOfMass(robot.model, data, transition.q)[0])
-        results[weight] = (pull, com_x)
-    (pull_default, com_default), (pull_weighted, com_weighted) = results[None], results[1e-3]
+        carried = plan.stances[removal + 1].transition  # the leaving hand on its way up
+        carried_pull = float(carried.contact(stays).forces_world.sum(axis=0)[0])
+        results[weight] = (pull, com_x, carried_pull)
+    (pull_default, com_default, carried_default) = results[None]
+    (pull_weighted, com_weighted, carried_weighted) = results[1e-3]
     print(f"the {stays} before the {leaving} leaves: pull {pull_default:.0f} N -> "
-          f"{pull_weighted:.0f} N, CoM x {com_default:+.3f} -> {com_weighted:+.3f} m")
-    assert pull_weighted < 0.85 * pull_default  # measured: 250 N -> 192 N
+          f"{pull_weighted:.0f} N, CoM x {com_default:+.3f} -> {com_weighted:+.3f} m; while it "
+          f"is carried: pull {carried_default:.0f} N -> {carried_weighted:.0f} N")
+    assert pull_weighted < 0.85 * pull_default  # measured: 250 N -> 187 N
     assert com_weighted > com_default + 0.03  # measured: +5.5 cm
+    assert carried_weighted < 0.9 * carried_default  # measured: 218 N -> 178 N
     with pytest.raises(PlanningError, match="transition_force_weight"):
         PlannerSettings(transition_force_weight=-1.0)
