@@ -30,13 +30,18 @@ class GripperForceControl:
         contact_name: the clamp's contact (kind "clamp_on_bar").
         hand: "right" or "left" (which wrist sensor).
         threshold_n: f_c [N], on the norm of the wrist force (the hand's weight, ~10 N, included).
-        gain_m_per_n: kappa [m/N].
-        max_displacement_m: z_max [m].
+        gain_m_per_n: kappa [m/N]. The wrist never reads less than the hand's weight, so
+            kappa (f_c - 10 N) is the farthest the clamp can go: 2 mm/N gives 40 mm.
+        max_displacement_m: z_max [m]: more than the bar's free travel in the shut clamp,
+            lip to palm (the hrp2_2014 clamp on a 27 mm rung: 51 - 27 = 24 mm), so that a bar
+            pushed against the lip can be brought back onto the palm. At kappa 1 mm/N and
+            z_max 20 mm the clamp stopped short of the bar once the soles held (MuJoCo's
+            elliptic friction cones) instead of sliding towards the ladder under the push.
         weight, stiffness: of the position task.
     """
 
     def __init__(self, controller, contact_name: str, hand: str, threshold_n: float = 30.0,
-                 gain_m_per_n: float = 0.001, max_displacement_m: float = 0.02,
+                 gain_m_per_n: float = 0.002, max_displacement_m: float = 0.035,
                  hysteresis_n: float = 10.0, weight: float = 1000.0,
                  stiffness: float = 100.0) -> None:
         if hand not in ("right", "left"):

@@ -32,6 +32,10 @@ from models.ladder_spec import LadderSpec
 
 ALLOWED_DIRECTIONS = ("up", "down")
 EXPERT_PLANNING_BUDGET = 5000  # SQP iterations per plan
+# Part of every PlanCache key: bump it when a code change alters the plans for the same
+# inputs, so that plans cached on disk by an older version are not reused (2: the soles on the
+# rungs stand nearly under the clamps, models.stance_geometry.climbing_foot_half_spacing).
+PLAN_REVISION = 2
 STANDING_COM_CENTERING = 1000.0  # per m^2 (the planner's default: 100)
 
 
@@ -98,8 +102,9 @@ def expert_config(env_id: str) -> ExpertConfig:
 
 
 class PlanCache:
-    """Plans by (ladder, jaw stop, target, configuration), in memory and optionally as JSON
-    files in ``directory`` (shared by processes: each file is written atomically)."""
+    """Plans by (ladder, jaw stop, target, configuration, PLAN_REVISION), in memory and
+    optionally as JSON files in ``directory`` (shared by processes: each file is written
+    atomically)."""
 
     def __init__(self, directory: str | Path | None = None) -> None:
         self.directory = Path(directory) if directory is not None else None
@@ -112,7 +117,7 @@ class PlanCache:
             config: ExpertConfig) -> str:
         description = dict(ladder=ladder.to_dict(), jaw_stop_rad=float(jaw_stop_rad),
                            target_rung=int(target_rung),
-                           config=dataclasses.asdict(config))
+                           config=dataclasses.asdict(config), revision=PLAN_REVISION)
         text = json.dumps(description, sort_keys=True, default=str)
         return hashlib.sha256(text.encode()).hexdigest()[:24]
 

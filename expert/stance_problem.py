@@ -39,7 +39,7 @@ from models.ladder_spec import FLOOR, LANDING, LadderSpec
 from models.stance_geometry import (
     CLIMBING_REFERENCE,
     RUNG_AHEAD_OF_ANKLE_M,
-    foot_half_spacing,
+    climbing_foot_half_spacing,
 )
 
 __all__ = [
@@ -90,11 +90,12 @@ def _band(low: float, high: float, nominal: float, band_m: float | None) -> tupl
 
 
 def nominal_lateral_position(ladder: LadderSpec, limb: LimbContact) -> float:
-    """|y| [m] a sole takes on a rung by default: the hips' spacing, or less on a narrow
-    ladder. (The clamps have none: where HRP-2's arms reach a rung depends on the stance.)"""
+    """|y| [m] a sole takes on a rung by default: :func:`climbing_foot_half_spacing` (nearly
+    under its clamp). (The clamps have none: where HRP-2's arms reach a rung depends on the
+    stance.)"""
     if not limb.is_foot:
         raise PlanningError(f"{limb.limb}: only the soles have a nominal lateral position")
-    return foot_half_spacing(ladder)
+    return climbing_foot_half_spacing(ladder)
 
 
 def contact_target(ladder: LadderSpec, limb: LimbContact, jaw_stop_rad: float,

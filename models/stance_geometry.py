@@ -19,6 +19,12 @@ HAND_ON_RUNG_ROTATION = np.array([[0.0, 0.0, -1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 
 # A sole stands on a rung with the rung's axis this far [m] ahead of the ankle.
 RUNG_AHEAD_OF_ANKLE_M = 0.03
 FOOT_HALF_SPACING_M = 0.095  # the hips' half spacing [m]
+# A sole's site stays this far [m] inside a stringer's inner face (the sole's half width and a
+# margin).
+SOLE_INSET_FROM_STRINGER_M = 0.08
+# The widest |y| [m] of a sole's site on a rung in a planned climb: the stance planned and held
+# on the 0.60 m iso14122 ladder (hips at +-0.06 m, the legs rolled out about 15 degrees).
+CLIMBING_FOOT_MAX_HALF_SPACING_M = 0.22
 CLIMBING_REFERENCE = {  # joint angles [rad] of a crouched on-ladder posture (IK regularizer)
     "RLEG_JOINT2": -0.9, "RLEG_JOINT3": 1.4, "RLEG_JOINT4": -0.5,
     "LLEG_JOINT2": -0.9, "LLEG_JOINT3": 1.4, "LLEG_JOINT4": -0.5,
@@ -40,8 +46,22 @@ class LadderStance:
 
 
 def foot_half_spacing(ladder: LadderSpec) -> float:
-    """|y| [m] of a sole's site on a rung: the hips' spacing, or less on a narrow ladder."""
-    return min(FOOT_HALF_SPACING_M, ladder.clear_width / 2 - 0.08)
+    """|y| [m] of a sole's site on a rung in the environments' starting stances on the ladder:
+    the hips' spacing, or less on a narrow ladder."""
+    return min(FOOT_HALF_SPACING_M, ladder.clear_width / 2 - SOLE_INSET_FROM_STRINGER_M)
+
+
+def climbing_foot_half_spacing(ladder: LadderSpec) -> float:
+    """|y| [m] of a sole's site on a rung in a planned climb: as wide as the ladder allows, up
+    to CLIMBING_FOOT_MAX_HALF_SPACING_M, so that each sole stands nearly under its clamp (the
+    clamps grasp the rungs near their ends). With one hand on the ladder, its pull towards the
+    ladder (the body hangs behind the rungs) then meets the reaction of the sole below it.
+    With the soles at the hips' spacing (+-0.095 m) under clamps at +-0.24 m, that pull's yaw
+    moment had to come from opposite frictions on the two soles, which the position-controlled
+    robot does not produce: its soles turned on their rung, or the held arm took the moment
+    (LARM_JOINT2 at 97 % of its torque limit while the right hand moved)."""
+    return min(CLIMBING_FOOT_MAX_HALF_SPACING_M,
+               ladder.clear_width / 2 - SOLE_INSET_FROM_STRINGER_M)
 
 
 def sole_on_rung_position(ladder: LadderSpec, rung: int, y: float) -> np.ndarray:

@@ -78,6 +78,20 @@ def test_expert_plans_once_per_ladder_and_needs_a_reset_first():
     env.close()
 
 
+
+def test_a_plan_cached_by_an_older_planner_revision_is_not_reused(tmp_path, monkeypatch):
+    import expert.policy as policy_module
+
+    ladder = ladder_preset("iso14122")
+    config = expert_config("LadderMount-v0")
+    key = PlanCache.key(ladder, 0.3, 1, config)
+    assert PlanCache.key(ladder, 0.3, 1, config) == key  # stable for the same inputs
+    (tmp_path / f"{key}.json").write_text("a plan made by an older planner")
+    monkeypatch.setattr(policy_module, "PLAN_REVISION", policy_module.PLAN_REVISION + 1)
+    newer = PlanCache.key(ladder, 0.3, 1, config)
+    assert newer != key
+    assert PlanCache(tmp_path).get(newer) is None
+
 def expert_mount_actions(seed: int, steps: int = 300) -> np.ndarray:
     """The expert's first ``steps`` actions on LadderMount-v0 from ``seed`` (run in a fresh
     process by the determinism test)."""

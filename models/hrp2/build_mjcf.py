@@ -48,7 +48,12 @@ class Builder:
         self.root = ET.Element("mujoco", model="hrp2")
         ET.SubElement(self.root, "compiler", angle="radian", inertiafromgeom="false",
                       autolimits="true")
-        ET.SubElement(self.root, "option", timestep="0.001", integrator="implicitfast")
+        # Elliptic friction cones with impratio 10: at MuJoCo's default (pyramidal, impratio 1)
+        # the soft friction lets a loaded sole creep on a rung well inside its cone (10 mm in
+        # 1.6 s at 0.58 of mu in a held four-contact stance on the ladder), which rubber on
+        # steel does not; 10 cuts that creep 20-fold (MuJoCo's advice for grasping and feet).
+        ET.SubElement(self.root, "option", timestep="0.001", integrator="implicitfast",
+                      cone="elliptic", impratio="10")
         visual = ET.SubElement(self.root, "visual")
         ET.SubElement(visual, "global", offwidth="1280", offheight="960")
         self.custom = ET.SubElement(self.root, "custom")
