@@ -11,6 +11,7 @@ import pytest
 from dm_control import mjcf
 
 from models.errors import InvalidLadderSpecError
+from models.hrp2.spec import SOLE_HALF_WIDTH_M
 from models.ladder import (
     LADDER_SPEC_RANGES,
     PRESET_NAMES,
@@ -21,6 +22,7 @@ from models.ladder import (
     build_ladder_scene,
     ladder_preset,
 )
+from models.stance_geometry import climbing_foot_half_spacing, foot_half_spacing
 
 TOL = 1e-3  # m
 
@@ -356,3 +358,16 @@ def test_task_vector_and_derived_quantities():
     c = spec.rung_center(1)
     assert math.isclose(c[0], 0.30 + 0.25 / math.tan(math.radians(75.0)))
     assert LadderSpec().rung_center(4)[0] == 0.30
+
+
+@pytest.mark.parametrize("clear_width", [0.40, 0.45, 0.50, 0.60])
+def test_a_climbing_sole_stands_under_its_clamp_and_inside_the_stringers(clear_width):
+    ladder = ladder_preset("iso14122").replace(clear_width=clear_width)
+    y = climbing_foot_half_spacing(ladder)
+    # The sole's edge stays 1 cm inside the stringer's inner face.
+    assert y + SOLE_HALF_WIDTH_M <= clear_width / 2 - 0.01 + 1e-12
+    # No narrower than the starting stances' hips' spacing, and as wide as the norm's widest
+    # ladder allows there (its clamps grasp at +-0.24 m).
+    assert y >= foot_half_spacing(ladder)
+    if clear_width == 0.60:
+        assert y == pytest.approx(0.22)
