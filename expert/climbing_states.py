@@ -37,6 +37,7 @@ from expert.stances import LIMB_JOINT_PREFIX, LimbContact, Stance, rung_index
 from expert.tasks import ComTask, FrameOrientationTask, FramePositionTask, PostureTask
 from models.errors import ControllerError
 from models.hrp2 import spec as hrp2_spec
+from models.hrp2.gripper import bar_free_travel_m
 from models.ladder_spec import FLOOR, LANDING, LadderSpec
 
 HANDS = {"right_hand": "right", "left_hand": "left"}
@@ -48,6 +49,7 @@ COLLISION_SECURITY_M = 0.005  # the planner keeps 0.01 m: half of it for the mod
 COLLISION_INFLUENCE_M = 0.05
 FEET_FEEDBACK_GAIN = 1e-4  # [m/(N s)]: 100 N off the plan moves the CoM 1 cm/s
 FEET_FEEDBACK_MAX_M = 0.05
+FORCE_CONTROL_MARGIN_M = 0.01  # past the bar's free travel: the real clamp lags the model's
 SOLE_FRAMES = {"right_foot": "r_sole", "left_foot": "l_sole"}
 # K_i / K_p of the compensated CoM and waist tasks [1/s]. At 3/s the integrators oscillate on
 # soft ankle bushes (the randomization's 400-5000 N m/rad): the standing robot fell in its first
@@ -193,9 +195,12 @@ class ClimbContext:
 
     def grip(self, hand: str) -> None:
         """Shuts the clamp of ``hand`` (a limb name) on its bar, under gripper force control
-        (paper III-C: the loose clamp's bar is pressed back into it when its force drops)."""
+        (paper III-C: the loose clamp's bar is pressed back into it when its force drops), its
+        z_max the bar's free travel in the clamp, lip to palm, plus FORCE_CONTROL_MARGIN_M."""
         self.controller.set_gripper(HANDS[hand], shut=True)
-        control = GripperForceControl(self.controller, hand, HANDS[hand])
+        reach = bar_free_travel_m(self.plan.jaw_stop_rad, self.plan.ladder.rung_step_depth)
+        control = GripperForceControl(self.controller, hand, HANDS[hand],
+                                      max_displacement_m=reach + FORCE_CONTROL_MARGIN_M)
         self.controller.force_controls.append(control)
 
     def release_grip(self, hand: str) -> None:

@@ -33,10 +33,12 @@ class GripperForceControl:
         gain_m_per_n: kappa [m/N]. The wrist never reads less than the hand's weight, so
             kappa (f_c - 10 N) is the farthest the clamp can go: 2 mm/N gives 40 mm.
         max_displacement_m: z_max [m]: more than the bar's free travel in the shut clamp,
-            lip to palm (the hrp2_2014 clamp on a 27 mm rung: 51 - 27 = 24 mm), so that a bar
-            pushed against the lip can be brought back onto the palm. At kappa 1 mm/N and
-            z_max 20 mm the clamp stopped short of the bar once the soles held (MuJoCo's
-            elliptic friction cones) instead of sliding towards the ladder under the push.
+            lip to palm (``models.hrp2.gripper.bar_free_travel_m``; the hrp2_2014 clamp on a
+            27 mm rung: 24 mm), so that a bar pushed against the lip can be brought back onto
+            the palm. At kappa 1 mm/N and z_max 20 mm the clamp stopped short of the bar once
+            the soles held (MuJoCo's elliptic friction cones) instead of sliding towards the
+            ladder under the push. The default fits that clamp and rung;
+            ``ClimbContext.grip`` sets it from the plan's clamp and ladder.
         weight, stiffness: of the position task.
     """
 

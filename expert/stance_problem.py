@@ -167,8 +167,7 @@ def contact_target(ladder: LadderSpec, limb: LimbContact, jaw_stop_rad: float,
         raise PlanningError(f"{name} on {limb.surface}: a {ladder.rung_step_depth * 1e3:.0f} mm "
                             f"deep rung does not fit the clamp's "
                             f"{2e3 * clamp.CAVITY_HALF_WIDTH:.0f} mm cavity")
-    lip_gap = clamp.CAVITY_BASE_DEPTH / 2 + clamp.JAW_LEVER_M * np.sin(jaw_stop_rad)
-    rest = max(lip_gap - ladder.rung_vertical_size / 2, 0.0)  # the bar against the shut lip
+    rest = max(clamp.shut_lip_gap_m(jaw_stop_rad) - ladder.rung_vertical_size / 2, 0.0)  # the bar against the shut lip
     reach = half_width - CLAMP_CLEARANCE_TO_STRINGER_M
     low, high = (-reach, -HAND_MIN_Y_M) if side == "r" else (HAND_MIN_Y_M, reach)
     if hand_band is not None:

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from models.hrp2.gripper import CAVITY_BASE_DEPTH, JAW_LEVER_M
+from models.hrp2.gripper import shut_lip_gap_m
 from models.ladder_spec import LadderSpec
 
 # Hand frame axes in world when grasping a rung from the front: fingers (-z_hand) towards +x,
@@ -74,8 +74,7 @@ def clamp_on_rung_position(ladder: LadderSpec, rung: int, y: float,
                            jaw_stop_rad: float) -> np.ndarray:
     """(3,) world position [m] of a clamp's frame (the cavity's centre) on ``rung`` at ``y``,
     the bar resting against the shut lip, where a robot hanging back presses it."""
-    lip_gap = CAVITY_BASE_DEPTH / 2 + JAW_LEVER_M * np.sin(jaw_stop_rad)
-    bar_rest_offset = max(lip_gap - ladder.rung_step_depth / 2, 0.0)
+    bar_rest_offset = max(shut_lip_gap_m(jaw_stop_rad) - ladder.rung_step_depth / 2, 0.0)
     centre = ladder.rung_center(rung)
     position = np.array([centre[0], y, centre[2]])
     return position + HAND_ON_RUNG_ROTATION[:, 2] * bar_rest_offset  # hand +z: to the robot

@@ -589,3 +589,30 @@ def test_pinocchio_model_without_wrist_compliance():
     rigid_scene = build_scene(ladder_preset("iso14122"), wrist_compliance=False)
     assert rigid_scene.nv == rigid.nv
     assert full.nv == robot_model().nv
+
+
+@pytest.mark.parametrize("preset_name", sorted(GRIPPER_PRESETS))
+def test_the_shut_clamps_gaps_are_the_ones_the_expert_plans_with(preset_name):
+    """The bar resting on the shut lip sits ``shut_lip_gap_m - radius`` from the clamp frame
+    (where the planner puts a held clamp), and moves ``bar_free_travel_m`` from there to the
+    palm (the gripper force control's reach), in the MuJoCo model, within 1 mm."""
+    preset = GRIPPER_PRESETS[preset_name]
+    hand = HandOnBar(preset)
+    model, data = hand.model, hand.data
+    z_hand = data.xmat[hand.hand].reshape(3, 3)[:, 2]
+    bar = data.geom_xpos[hand.bar]
+    offset = float((data.site_xpos[hand.site] - bar) @ z_hand)
+    assert offset == pytest.approx(G.shut_lip_gap_m(preset.jaw_stop_rad) - BAR_RADIUS, abs=1e-3)
+    travel = G.bar_free_travel_m(preset.jaw_stop_rad, 2 * BAR_RADIUS)
+    palm = model.geom("r_palm").id
+
+    def palm_distance(shift_m: float) -> float:
+        data.qpos[:3] -= shift_m * z_hand  # the clamp moves onto the bar, the bar to the palm
+        mujoco.mj_kinematics(model, data)
+        distance = mujoco.mj_geomDistance(model, data, hand.bar, palm, 0.1, None)
+        data.qpos[:3] += shift_m * z_hand
+        return distance
+
+    assert palm_distance(0.0) == pytest.approx(travel, abs=1e-3)
+    assert palm_distance(travel - 1e-3) > 0.0
+    assert palm_distance(travel + 1e-3) < 0.0

@@ -24,6 +24,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from models.errors import InvalidRobotOptionError
 
 PALM_FACE_Z = -0.06  # [m] in the hand frame
@@ -41,6 +43,18 @@ GRIP_SITE_Z = PALM_FACE_Z - CAVITY_BASE_DEPTH / 2  # [m] the clamp frame: cavity
 CLEARANCE_RANGE_M = (0.0, 0.03)
 STRENGTH_RANGE_N = (10.0, 3000.0)
 
+
+
+def shut_lip_gap_m(jaw_stop_rad: float) -> float:
+    """[m] from the cavity's centre (the clamp frame) to the lip's inner face, the jaw at its
+    stop ``jaw_stop_rad``."""
+    return float(CAVITY_BASE_DEPTH / 2 + JAW_LEVER_M * np.sin(jaw_stop_rad))
+
+
+def bar_free_travel_m(jaw_stop_rad: float, bar_size_m: float) -> float:
+    """[m] a bar of ``bar_size_m`` along the pull direction can move in the shut clamp, from
+    the palm to the lip (0 for a bar the cavity does not fit)."""
+    return max(CAVITY_BASE_DEPTH / 2 + shut_lip_gap_m(jaw_stop_rad) - bar_size_m, 0.0)
 
 def check_in_range(field: str, value: float, bounds: tuple[float, float], unit: str) -> None:
     """Raises InvalidRobotOptionError unless ``value`` is finite and within ``bounds``."""
