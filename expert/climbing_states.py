@@ -51,6 +51,12 @@ FEET_FEEDBACK_GAIN = 1e-4  # [m/(N s)]: 100 N off the plan moves the CoM 1 cm/s
 FEET_FEEDBACK_MAX_M = 0.05
 FORCE_CONTROL_MARGIN_M = 0.01  # past the bar's free travel: the real clamp lags the model's
 SOLE_FRAMES = {"right_foot": "r_sole", "left_foot": "l_sole"}
+# The weight of a free limb's position task (the posture task's is 1). A clamp must get where
+# it is sent, within millimetres, when the sensed offset asks its arm for more than the plan's
+# posture gives: on the ladder, the right shoulder's roll at its limit, at 50 the transfer to
+# rung 5 ended 20 mm short; at 400 the chest turns and the clamp gets there. A sole's stays at
+# 50: at 400 the mount's first step drove the standing knee's servo off.
+LIMB_POSITION_WEIGHT = {"hand": 400.0, "foot": 50.0}
 # K_i / K_p of the compensated CoM and waist tasks [1/s]. At 3/s the integrators oscillate on
 # soft ankle bushes (the randomization's 400-5000 N m/rad): the standing robot fell in its first
 # reach at 800 N m/rad and below; at 1/s it mounts at 400 (35.1 s) as at 5000 (25.7 s).
@@ -99,6 +105,9 @@ class ClimbContext:
     planned_forces: dict[str, np.ndarray] = field(default_factory=dict)
     feet_feedback_gain: float = FEET_FEEDBACK_GAIN
     exempt: list[LimbContact] = field(default_factory=list)  # limbs touching outside the QP
+    _sensed_at_s: float = field(default=-1.0, repr=False)  # sensed_frame_position's last tick
+    # Per free limb, the filtered offset [m] of its model frame from the sensed one.
+    sensed_offsets: dict[str, np.ndarray] = field(default_factory=dict)
 
     @classmethod
     def on_planned_stance(cls, controller: Controller, plan: Plan, index: int,
@@ -177,6 +186,47 @@ class ClimbContext:
         measured = rotation @ sensed[field_name][:3]
         return measured - self._beyond_sensor_weight(site)
 
+    def sensed_frame_position(self, frame: str, sensed: dict) -> np.ndarray:
+        """(3,) [m] where the real robot's ``frame`` is, world axes: the closed chain from the
+        sensors (:class:`expert.sensed_kinematics.SensedKinematics`), anchored where the model
+        holds the QP's soles (its clamps when no sole is held: a bar moves centimetres in a
+        loose clamp, a sole does not on its surface). Computed once per tick."""
+        kinematics = self.controller.sensed_kinematics
+        if self._sensed_at_s != self.time_s:
+            frames = [c.frame for c in self.controller.qp.contacts.values()]
+            soles = [f for f in frames if f in SOLE_FRAMES.values()]
+            anchors = {f: self.robot.data.oMf[self.robot.frame_id(f)].translation
+                       for f in (soles or frames)}
+            kinematics.update(sensed, anchors)
+            self._sensed_at_s = self.time_s
+        return kinematics.frame_position(frame)
+
+    def model_target(self, limb: str, frame: str, world_point: np.ndarray,
+                     sensed: dict) -> np.ndarray:
+        """The model's target for the free ``limb``'s real ``frame`` to be at ``world_point``:
+        the point plus the offset of the model's frame from the sensed one (the servos' sag,
+        the bushes, the clamps' gaps: 6-8 cm for a hand of the robot hanging from the other),
+        taken whole at the limb's first target (a path that starts at the sensed frame then
+        starts at the model's), filtered over LIMB_OFFSET_FILTER_S after, and bounded by
+        LIMB_MAX_OFFSET_M (a wrong estimate cannot run the limb away). The collision
+        avoidance's geoms on the limb's last joint move by it too, onto the real ones."""
+        raw = self.frame_placement(frame).translation - self.sensed_frame_position(frame, sensed)
+        offset = self.sensed_offsets.get(limb)
+        if offset is None:
+            offset = raw
+        else:
+            offset = offset + min(1.0, self.controller.dt / LIMB_OFFSET_FILTER_S) * (raw - offset)
+        size = float(np.linalg.norm(offset))
+        if size > LIMB_MAX_OFFSET_M:
+            offset *= LIMB_MAX_OFFSET_M / size
+        self.sensed_offsets[limb] = offset
+        # Collision avoidance keeps the real clamp or sole off the ladder, not the model's.
+        self.collision.geometry.set_sensed_shift(self._frame_joint(frame), -offset)
+        return np.asarray(world_point, dtype=float) + offset
+
+    def _frame_joint(self, frame: str) -> int:
+        return int(self.robot.model.frames[self.robot.frame_id(frame)].parentJoint)
+
     def _beyond_sensor_weight(self, site: str) -> np.ndarray:
         """(3,) the weight [N], world axes, of the robot's part beyond ``site``'s sensor."""
         return self.robot.sensor_masses_kg[site] * self.robot.model.gravity.linear
@@ -235,7 +285,8 @@ class ClimbContext:
         """The free limb's frame tasks, made at the model's current placement if missing."""
         if limb not in self.limb_tasks:
             here = self.frame_placement(frame)
-            tasks = (FramePositionTask(self.robot, frame, here.translation, weight=50.0,
+            tasks = (FramePositionTask(self.robot, frame, here.translation,
+                                       weight=LIMB_POSITION_WEIGHT["hand" if limb in HANDS else "foot"],
                                        stiffness=30.0),
                      FrameOrientationTask(self.robot, frame, here.rotation, weight=20.0,
                                           stiffness=30.0))
@@ -245,6 +296,10 @@ class ClimbContext:
         return self.limb_tasks[limb]
 
     def drop_limb_tasks(self, limb: str) -> None:
+        if self.sensed_offsets.pop(limb, None) is not None:
+            frame = self.limb_tasks[limb][0].frame if limb in self.limb_tasks else None
+            if frame is not None:
+                self.collision.geometry.set_sensed_shift(self._frame_joint(frame), None)
         if self.limb_tasks.pop(limb, None) is not None:
             self.controller.remove_task(f"{limb}_position")
             self.controller.remove_task(f"{limb}_orientation")
@@ -456,10 +511,13 @@ FOOT_CLEARANCE_M = 0.03  # a sole's front passes this far behind a rung's back f
 # 16 cm left the arm of a standing robot, which must lean on its other hand, no reach.
 HAND_BACK_OFF_M = 0.10
 HAND_BEHIND_LADDER_M = 0.12  # a free clamp crosses over this far behind the ladder's front
-HAND_REACH_M = 0.005  # the model's clamp this close to its planned placement: shut it
+HAND_REACH_M = 0.005  # the sensed clamp this close to its planned placement: shut it
 HAND_LATERAL_ADMITTANCE = 5e-4  # [m/(N s)]: the clamp yields sideways to the bar's push
 HAND_INSERT_TIMEOUT_S = 2.0
-APPROACH_TILT_BLEND_S = 1.0  # an approach's targets take in the robot's estimated turn this fast
+# A free limb's targets take in the sensed offset of its real frame from the model's this fast
+# [s], and no more than this far [m] (the hanging robot's hand is 6-8 cm off).
+LIMB_OFFSET_FILTER_S = 0.3
+LIMB_MAX_OFFSET_M = 0.12
 HAND_OVERSHOOT_M = 0.03  # a clamp's approach target goes this far past its planned placement
 # A sole's: the robot hanging from its clamps sags several cm below the rigid model.
 FOOT_OVERSHOOT_M = 0.05
@@ -601,6 +659,7 @@ class Transfer(TimedState):
         frame = self.target.frame
         position, orientation = context.limb_task(self.limb, frame)
         here = context.frame_placement(frame)
+        here.translation = context.sensed_frame_position(frame, sensed)  # the real limb's path
         if self.limb.endswith("foot"):
             self.waypoints = foot_waypoints(context.plan.ladder, here.translation,
                                             self.source, self.target)
@@ -630,13 +689,15 @@ class Transfer(TimedState):
         progress = min(self.elapsed_s / self.segment_s, segments)
         k = min(int(progress), segments - 1)
         a = smoothstep(progress - k)
-        self.position.set_target(self.waypoints[k] + a * (self.waypoints[k + 1]
-                                                          - self.waypoints[k]))
+        frame = self.target.frame
+        self.position.set_target(context.model_target(
+            self.limb, frame, self.waypoints[k] + a * (self.waypoints[k + 1] - self.waypoints[k]),
+            sensed))
         self.orientation.set_target(interpolate_rotation(
             self.rotation_start, self.rotation_end, smoothstep(progress / segments)))
         if progress >= segments:
-            error = np.linalg.norm(self.waypoints[-1] - context.frame_placement(
-                self.target.frame).translation)
+            error = np.linalg.norm(self.waypoints[-1]
+                                   - context.sensed_frame_position(frame, sensed))
             if error <= self.reach_m:
                 return True
             if self.elapsed_s >= self.segment_s * segments + self.timeout_s:
@@ -653,9 +714,10 @@ class Approach(TimedState):
     planned placement and up to HAND_OVERSHOOT_M past it (its jaw wide open): done when the bar
     presses the palm (``threshold_n`` against the approach for HAND_PALM_TOUCH_S; a push
     sideways, the bar on a wall's edge, slides the clamp off the edge instead) or when the
-    model's clamp is at the placement; "clamp_blocked" when neither happens in time. The path
-    is the real limb's: its points go to the model through the estimated turn of the robot on
-    its compliance (:meth:`model_target`)."""
+    *real* clamp, as sensed (:meth:`ClimbContext.sensed_frame_position`), is at the placement;
+    "clamp_blocked" when neither happens in time. The model's clamp being there is no
+    confirmation: the real one hangs centimetres off it, and a jaw shut there closes on
+    nothing. The path is the real limb's (:meth:`ClimbContext.model_target`)."""
 
     def __init__(self, limb: str, target: PlannedContact, speed_m_s: float = 0.05,
                  threshold_n: float | None = None,
@@ -673,7 +735,7 @@ class Approach(TimedState):
     def start(self, context: ClimbContext, sensed: dict) -> None:
         super().start(context, sensed)
         self.position, _ = context.limb_task(self.limb, self.target.frame)
-        self.begin = self.position.target.copy()
+        self.begin = context.sensed_frame_position(self.target.frame, sensed)
         goal = self.target.placement_world[:3, 3]
         direction = goal - self.begin
         self.length = float(np.linalg.norm(direction))
@@ -683,18 +745,6 @@ class Approach(TimedState):
         self.side_shift = np.zeros(3)
         self.touch_s = 0.0
 
-    def model_target(self, context: ClimbContext, world_point: np.ndarray) -> np.ndarray:
-        """The model's target for the limb to be at ``world_point``: the estimated turn of the
-        robot on its compliance undone (:meth:`ComplianceCompensation.model_point`), blended
-        in over APPROACH_TILT_BLEND_S from the transfer's end, which left the turn in. Only
-        while the robot stands on its soles alone: the estimate turns the whole robot about
-        its supports, which the ankle bushes do, but not a body hanging from shut clamps."""
-        if any(name in HANDS for name in context.controller.qp.contacts):
-            return world_point
-        blend = smoothstep(min(self.elapsed_s / APPROACH_TILT_BLEND_S, 1.0))
-        mapped = context.controller.compensation.model_point(world_point)
-        return world_point + blend * (mapped - world_point)
-
     def run(self, context: ClimbContext, sensed: dict) -> bool:
         self.tick(context)
         travelled = min(self.speed * self.elapsed_s, self.length + self.overshoot)
@@ -702,16 +752,16 @@ class Approach(TimedState):
         force_world = context.external_force(self.limb, sensed)
         force = float(np.linalg.norm(force_world))
         if self.is_hand:
-            # The bar pushing sideways (on a wall's or the jaw's edge: the real hand is off the
-            # model's by the servos' sag) slides the clamp off the edge; pushing back along the
-            # approach, on the palm, means the bar is in.
+            # The bar pushing sideways (on a wall's or the jaw's edge) slides the clamp off the
+            # edge; pushing back along the approach, on the palm, means the bar is in.
             axial = -float(force_world @ self.direction)
             lateral = force_world + axial * self.direction
             self.side_shift += HAND_LATERAL_ADMITTANCE * lateral * context.controller.dt
-            self.position.set_target(self.model_target(context, path_point + self.side_shift))
-            goal = self.model_target(context, self.target.placement_world[:3, 3]
-                                     + self.side_shift)
-            error = np.linalg.norm(goal - context.frame_placement(self.target.frame).translation)
+            frame = self.target.frame
+            self.position.set_target(context.model_target(self.limb, frame,
+                                                          path_point + self.side_shift, sensed))
+            goal = self.target.placement_world[:3, 3] + self.side_shift
+            error = float(np.linalg.norm(goal - context.sensed_frame_position(frame, sensed)))
             self.touch_s = self.touch_s + context.controller.dt if axial >= self.threshold else 0.0
             if self.touch_s >= HAND_PALM_TOUCH_S:
                 return True  # the palm on the bar
@@ -722,7 +772,8 @@ class Approach(TimedState):
                                 f"bar, {force:.0f} N on it")
                 return True
             return False
-        self.position.set_target(self.model_target(context, path_point))
+        self.position.set_target(context.model_target(self.limb, self.target.frame, path_point,
+                                                      sensed))
         if force >= self.threshold:
             return True
         if travelled >= self.length + self.overshoot:
@@ -774,14 +825,15 @@ class BackOff(TimedState):
     def start(self, context: ClimbContext, sensed: dict) -> None:
         super().start(context, sensed)
         self.position, _ = context.limb_task(self.limb, self.target.frame)
-        self.begin = context.frame_placement(self.target.frame).translation
+        self.begin = context.sensed_frame_position(self.target.frame, sensed)
         self.end = self.target.placement_world[:3, 3] + approach_offset(
             self.limb, self.target.placement_world)
 
     def run(self, context: ClimbContext, sensed: dict) -> bool:
         self.tick(context)
         a = smoothstep(min(self.elapsed_s / self.duration_s, 1.0))
-        self.position.set_target(self.begin + a * (self.end - self.begin))
+        self.position.set_target(context.model_target(
+            self.limb, self.target.frame, self.begin + a * (self.end - self.begin), sensed))
         return self.elapsed_s >= self.duration_s
 
 

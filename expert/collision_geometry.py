@@ -179,6 +179,9 @@ class CollisionGeometry:
         # Column of each ladder shape in distance_lower_bounds (rows: robot_geometry_index).
         self.ladder_index = {name: j for j, name in enumerate(self.ladder_shapes)}
         self._point = coal.Sphere(0.0)
+        # Per reduced-model joint, a world translation [m] of its geoms: where the real
+        # robot's are, off the model's (set_sensed_shift).
+        self.sensed_shifts: dict[int, np.ndarray] = {}
         capsules = [_bounding_capsule(shape) for shape in self.ladder_shapes.values()]
         self._ladder_capsules = (np.array([c[0] for c in capsules]).reshape(-1, 3),
                                  np.array([c[1] for c in capsules]).reshape(-1, 3),
@@ -226,6 +229,27 @@ class CollisionGeometry:
         if hasattr(self, "_robot_entries"):
             self._cache_entries([index for _, _, _, index, _ in self._jaws])
 
+    def set_sensed_shift(self, joint: int, shift_m: np.ndarray | None) -> None:
+        """Moves the geoms on the reduced model's ``joint`` by ``shift_m`` (3,) [m, world]
+        from the model's placement, to where the real robot's are sensed (a free hand's
+        clamp, centimetres off the model's): distances are then the real geoms'. Their
+        witness points stay in the shifted world; ``shift_of`` gives what to take off them to
+        put them on the model's body. None removes the shift."""
+        if shift_m is None:
+            self.sensed_shifts.pop(joint, None)
+        else:
+            self.sensed_shifts[joint] = np.asarray(shift_m, dtype=float).copy()
+
+    def shift_of(self, joint: int) -> np.ndarray | None:
+        return self.sensed_shifts.get(joint)
+
+    def _joint_placement(self, data: pin.Data, joint: int) -> pin.SE3:
+        placement = data.oMi[joint]
+        shift = self.sensed_shifts.get(joint)
+        if shift is None:
+            return placement
+        return pin.SE3(placement.rotation, placement.translation + shift)
+
     # -- broad phase --------------------------------------------------------------------------
     def distance_lower_bounds(self, data: pin.Data) -> np.ndarray:
         """(n_robot, n_ladder) lower bounds [m] of the distance between each robot geom
@@ -234,8 +258,8 @@ class CollisionGeometry:
         least, without a coal query."""
         if not self.ladder_shapes:
             return np.zeros((len(self._sphere_radii), 0))
-        centres = np.array([data.oMi[joint].act(centre) for joint, centre in
-                            zip(self._sphere_joints, self._sphere_centres)])
+        centres = np.array([self._joint_placement(data, joint).act(centre) for joint, centre
+                            in zip(self._sphere_joints, self._sphere_centres)])
         starts, ends, radii = self._ladder_capsules
         segment = ends - starts  # (m, 3)
         offsets = centres[:, None, :] - starts[None, :, :]  # (n, m, 3)
@@ -282,7 +306,7 @@ class CollisionGeometry:
             self.check_name(name)
             return self.ladder_shapes[name].placement
         obj = self.geometry_model.geometryObjects[index]
-        return data.oMi[obj.parentJoint] * obj.placement
+        return self._joint_placement(data, obj.parentJoint) * obj.placement
 
     def _shape_and_transform(self, data: pin.Data, name: str):
         entry = self._robot_entries.get(name)
@@ -290,7 +314,7 @@ class CollisionGeometry:
             self.check_name(name)
             return self.ladder_shapes[name].shape, self._ladder_transforms[name]
         shape, joint, local = entry
-        placement = data.oMi[joint] * local
+        placement = self._joint_placement(data, joint) * local
         return shape, coal.Transform3s(placement.rotation, placement.translation)
 
     # -- distances ----------------------------------------------------------------------------
@@ -335,7 +359,7 @@ class CollisionGeometry:
         below ``below`` [m] and not within 1 mm of ``closest.point``."""
         self.check_name(first, robot_only=True)
         obj = self.geometry_model.geometryObjects[self.robot_geometry_index[first]]
-        placement = data.oMi[obj.parentJoint] * obj.placement
+        placement = self._joint_placement(data, obj.parentJoint) * obj.placement
         rotation, translation = placement.rotation, placement.translation
         shape2, tf2 = self._shape_and_transform(data, second)
         n, pivot = closest.normal, closest.point

@@ -77,20 +77,14 @@ class ComplianceCompensation:
             data).
         max_offset: bound of each offset component [task units], so a wrong estimate cannot run
             the model away.
-        tilt_filter_s: time constant [s] of the low-pass filter on the estimated turn that
-            :meth:`model_point` undoes (the IMU's noise, about 4 mrad, is 4 mm at a hand).
     """
 
-    def __init__(self, robot: RobotModel, max_offset: float = 0.05,
-                 tilt_filter_s: float = 0.2) -> None:
+    def __init__(self, robot: RobotModel, max_offset: float = 0.05) -> None:
         self.estimator = ComplianceEstimator(robot)
         self.robot = robot
-        self.tilt_filter_s = tilt_filter_s
         self.com_damping_s = 0.0
         self._damping_offsets: dict[str, np.ndarray] = {}  # the part of error_offset it set
         self._rocking_velocity = np.zeros(3)  # filtered [m/s]
-        self._tilt_rad: np.ndarray | None = None  # filtered, None before the first estimate
-        self._pivot_m = np.zeros(3)
         self.estimate_robot = dataclasses.replace(robot, data=robot.model.createData())
         self.integral_gains: dict[str, float] = {}
         self.max_offset = max_offset
@@ -127,13 +121,6 @@ class ComplianceCompensation:
             return
         self.q_estimate = self.estimator.estimate(imu_quaternion_wxyz, contact_frames)
         self.estimate_robot.update_kinematics(self.q_estimate)
-        estimator = self.estimator
-        if self._tilt_rad is None:
-            self._tilt_rad, self._pivot_m = estimator.tilt_rad.copy(), estimator.pivot_m.copy()
-        else:
-            a = min(1.0, dt / self.tilt_filter_s)
-            self._tilt_rad += a * (estimator.tilt_rad - self._tilt_rad)
-            self._pivot_m += a * (estimator.pivot_m - self._pivot_m)
         for name, gain in self.integral_gains.items():
             task = tasks.get(name)
             if task is None:
@@ -163,14 +150,3 @@ class ComplianceCompensation:
         rate = measured @ np.asarray(imu_gyro_rad_s, dtype=float) - model_rate
         rate[2] = 0.0
         return np.cross(rate, robot.data.com[0] - self.estimator.pivot_m)
-
-    def model_point(self, world_point: np.ndarray) -> np.ndarray:
-        """(3,) where a point of the robot must be in the model [m] for the real robot's to be
-        at ``world_point``: the estimated turn of the real robot about its supports (filtered)
-        undone. A free limb's target goes through it, which the error offsets of the core tasks
-        cannot do for it: a soft ankle tilting the robot by 0.03 rad puts a hand 1.1 m up 3 cm
-        off its bar. ``world_point`` itself while the compensation is off or has no estimate."""
-        if not self.enabled or self._tilt_rad is None:
-            return np.asarray(world_point, dtype=float)
-        rotation = pin.exp3(self._tilt_rad)
-        return self._pivot_m + rotation.T @ (np.asarray(world_point, dtype=float) - self._pivot_m)

@@ -24,6 +24,7 @@ from expert.constraints import (
 )
 from expert.contacts import Contact
 from expert.robot_model import RobotModel
+from expert.sensed_kinematics import SensedKinematics
 from expert.tasks import Task
 from expert.whole_body_qp import QPSolution, QPStatus, WholeBodyQP
 from ladder_env.actions import ActionMapping
@@ -75,6 +76,7 @@ class Controller:
         self.jaw_targets = np.full(2, JAW_OPEN_RAD)  # the commanded jaw angles
         self.jaw_commands = self.jaw_targets.copy()  # the servo targets sent, moving to them
         self.compensation = ComplianceCompensation(self.robot)
+        self.sensed_kinematics = SensedKinematics()  # where the real frames are, on demand
         self.force_controls: list = []  # GripperForceControl objects, updated every tick
         self.diagnostics = Diagnostics()
 

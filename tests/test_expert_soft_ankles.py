@@ -1,5 +1,6 @@
 """The expert on soft ankle bushes (the low end of the reference's range, 400 N m/rad): the
-compliance estimate's turn, undone for a free limb's target, and the rocking damping that keeps
+turn on the bushes the sensed kinematics sees (a free limb's target goes through it), and the
+rocking damping that keeps
 the standing robot up while its arms reach (without it the integral compensation alone lets the
 rocking grow until the robot falls back)."""
 
@@ -10,9 +11,9 @@ import pytest
 
 import ladder_env  # noqa: F401
 from expert import climbing_states
-from expert.compliance import ComplianceCompensation
 from expert.policy import ExpertPolicy
 from expert.robot_model import RobotModel
+from expert.sensed_kinematics import SensedKinematics
 from models.hrp2 import ANKLE_COMPLIANCE_JOINTS
 from models.ladder_spec import ladder_preset
 
@@ -22,26 +23,30 @@ WIDE_NORM_LADDER = ladder_preset("iso14122").replace(clear_width=0.60)
 REACH_STEPS = 1400  # 7 s: the first clamp's transfer and approach
 
 
-def test_model_point_undoes_the_estimated_turn_of_the_robot():
+def test_the_sensed_kinematics_turns_the_robot_about_its_soles_by_the_imu():
+    # What a soft ankle does to a free hand's target: the robot tilted on its bushes by what
+    # the IMU measures (0.03 rad) puts a hand 0.57 m up 19 mm off; the sensed hand turns too.
     robot = RobotModel.load()
-    compensation = ComplianceCompensation(robot)
-    compensation.compensate("com", 1.0)
-    robot.update(robot.half_sitting(), np.zeros(robot.nv))
+    q = robot.half_sitting()
+    robot.update_kinematics(q)
     imu = robot.data.oMf[robot.frame_id("imu")].rotation
-    leaning = pin.exp3(np.array([0.01, 0.03, 0.0])) @ imu  # what the IMU measures
-    quaternion = pin.Quaternion(leaning)
-    wxyz = np.array([quaternion.w, quaternion.x, quaternion.y, quaternion.z])
-    for _ in range(400):  # 2 s: the filter (0.2 s) has converged
-        compensation.update({}, wxyz, ["r_sole", "l_sole"], 0.005)
-    estimator = compensation.estimator
-    np.testing.assert_allclose(estimator.tilt_rad, [0.01, 0.03, 0.0], atol=1e-9)
-    hand_target = np.array([0.30, -0.20, 1.05])
-    model_point = compensation.model_point(hand_target)
-    turned = estimator.pivot_m + pin.exp3(estimator.tilt_rad) @ (model_point - estimator.pivot_m)
-    np.testing.assert_allclose(turned, hand_target, atol=1e-6)  # the real hand on its target
-    assert np.linalg.norm(model_point - hand_target) > 0.03  # 3 cm at a 1 m lever
-    compensation.enabled = False
-    np.testing.assert_array_equal(compensation.model_point(hand_target), hand_target)
+    tilt = np.array([0.01, 0.03, 0.0])
+    quaternion = pin.Quaternion(pin.exp3(tilt) @ imu)
+    sensed = {"joint_position": np.zeros(30),
+              "imu_orientation": np.array([quaternion.w, quaternion.x, quaternion.y,
+                                           quaternion.z])}
+    sensed["joint_position"][robot.servo_of_body_joint] = q[robot.body_joint_q]
+    for field_name in ("wrench_right_ankle", "wrench_left_ankle", "wrench_right_wrist",
+                       "wrench_left_wrist"):
+        sensed[field_name] = np.zeros(6)
+    soles = {s: robot.data.oMf[robot.frame_id(s)].translation.copy() for s in ("r_sole", "l_sole")}
+    kinematics = SensedKinematics()
+    kinematics.update(sensed, soles)
+    pivot = np.mean(list(soles.values()), axis=0)
+    hand = robot.data.oMf[robot.frame_id("r_gripper")].translation
+    turned = pivot + pin.exp3(tilt) @ (hand - pivot)
+    np.testing.assert_allclose(kinematics.frame_position("r_gripper"), turned, atol=1e-6)
+    assert np.linalg.norm(turned - hand) > 0.015
 
 
 def reach_on_soft_ankles(damping_s: float) -> dict:

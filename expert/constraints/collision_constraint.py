@@ -152,6 +152,9 @@ class CollisionConstraint(Constraint):
             cache[joint] = terms
         linear, angular, origin, _, velocity, omega, acceleration, alpha = terms
         r = point - origin
+        shift = self.geometry.shift_of(joint)
+        if shift is not None:  # a witness on a geom placed where the real robot's is
+            r = r - shift
         # v_p = v_o + w x r;  n . (w x r) = (r x n) . w
         row = n @ linear + _cross(r, n) @ angular
         # Classical acceleration: a_o + alpha x r + w x (v_o + w x r), a_o the spatial one.

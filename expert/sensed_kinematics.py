@@ -1,0 +1,138 @@
+"""Where the real robot's frames are, from what it senses (the closed kinematic chain).
+
+The controller's model is where the servos are told to be; the real robot is elsewhere, by the
+servos' sag under load (position-controlled, stiff but not rigid: a holding arm sags several
+mrad per joint), by the rubber bushes at its ankles and wrists, and by the bars moving in the
+loose clamps. On the ladder, hanging from one clamp, the free clamp ends 5-8 cm from the
+model's. What the robot senses closes the chain (seed paper, III-B: "the encoders, the IMU and
+the closed kinematic chain between contacts"):
+
+* every servo joint from its encoder;
+* each bush hinge's deflection from its force sensor, which sits just past the hinge: the
+  sensed moment about the hinge axis over the bush's known stiffness (statics: the spring
+  carries the moment; its damping and the hand's inertia are neglected);
+* the waist's attitude from the chest IMU, through the sensed chest joints;
+* the waist's position such that the contacts' frames are, on average, where the controller's
+  model holds them (the QP's no-motion constraints keep them where the contacts were made).
+
+The estimate is the full pinocchio model of the shared MJCF (compliance hinges and jaws
+included). Frames: world, as the controller's model. Never reads the simulator's state.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from models.errors import ControllerError
+from models.hrp2 import (
+    ANKLE_COMPLIANCE_JOINTS,
+    SERVO_JOINTS,
+    WRIST_COMPLIANCE_JOINTS,
+    pinocchio_model,
+)
+from models.hrp2 import spec as hrp2_spec
+
+# Each force sensor's observation field, site, and the bush hinges just before it (roll about
+# the sensor's x, then pitch about its y), with their nominal stiffness [N m/rad].
+BUSH_SENSORS = (
+    ("wrench_right_ankle", "r_ankle_ft", ANKLE_COMPLIANCE_JOINTS[:2],
+     hrp2_spec.ANKLE_STIFFNESS_NM_PER_RAD),
+    ("wrench_left_ankle", "l_ankle_ft", ANKLE_COMPLIANCE_JOINTS[2:],
+     hrp2_spec.ANKLE_STIFFNESS_NM_PER_RAD),
+    ("wrench_right_wrist", "r_wrist_ft", WRIST_COMPLIANCE_JOINTS[:2],
+     hrp2_spec.WRIST_STIFFNESS_NM_PER_RAD),
+    ("wrench_left_wrist", "l_wrist_ft", WRIST_COMPLIANCE_JOINTS[2:],
+     hrp2_spec.WRIST_STIFFNESS_NM_PER_RAD),
+)
+# Beyond this the "deflection" is a collision or a sensor fault, not the bush: the MJCF's
+# hinge range.
+MAX_BUSH_DEFLECTION_RAD = 0.2
+
+
+class SensedKinematics:
+    """The sensed configuration of the full model, and its frames' placements.
+
+    Args:
+        wrist_compliance: False for a robot with rigid wrists (the environment's option of
+            the same name): the wrist hinges stay at 0.
+        yaw_from_anchors: the waist's yaw fitted to the anchors' spread rather than the IMU's.
+    """
+
+    def __init__(self, wrist_compliance: bool = True, yaw_from_anchors: bool = False) -> None:
+        self.yaw_from_anchors = yaw_from_anchors
+        self.model = pinocchio_model(wrist_compliance=True)
+        self.data = self.model.createData()
+        model = self.model
+        self._servo_q = np.array([model.idx_qs[model.getJointId(n)] for n in SERVO_JOINTS])
+        self._imu_frame = model.getFrameId("imu")
+        self._bushes = []
+        for field_name, site, hinges, stiffness in BUSH_SENSORS:
+            if not wrist_compliance and hinges[0] in WRIST_COMPLIANCE_JOINTS:
+                continue
+            frame = model.frames[model.getFrameId(site)]
+            # The sensor's origin from the hinges' (both hinges sit at the roll hinge's
+            # origin), in the sensor's axes.
+            lever = frame.placement.rotation.T @ frame.placement.translation
+            q_index = [model.idx_qs[model.getJointId(h)] for h in hinges]
+            self._bushes.append((field_name, lever, q_index, float(stiffness)))
+        self.q = pin.neutral(model)
+        self._frame_ids: dict[str, int] = {}
+
+    def frame_id(self, name: str) -> int:
+        frame = self._frame_ids.get(name)
+        if frame is None:
+            if not self.model.existFrame(name):
+                raise ControllerError(f"no frame named {name!r} in the robot model")
+            frame = self._frame_ids[name] = self.model.getFrameId(name)
+        return frame
+
+    def bush_deflections_rad(self, sensed: dict[str, np.ndarray]) -> np.ndarray:
+        """(q indices, angles [rad]) of the bush hinges, from their force sensors' readings:
+        the moment of the sensed wrench about the hinges over their stiffness."""
+        indices, angles = [], []
+        for field_name, lever, q_index, stiffness in self._bushes:
+            wrench = sensed[field_name]
+            moment = wrench[3:] + np.cross(lever, wrench[:3])  # about the hinges, sensor axes
+            indices += q_index
+            angles += [moment[0] / stiffness, moment[1] / stiffness]
+        return np.array(indices), np.clip(angles, -MAX_BUSH_DEFLECTION_RAD,
+                                          MAX_BUSH_DEFLECTION_RAD)
+
+    def update(self, sensed: dict[str, np.ndarray],
+               anchors_world: dict[str, np.ndarray]) -> np.ndarray:
+        """The sensed configuration (full model's nq) from ``sensed`` (the parsed observation),
+        placed so that the mean of the ``anchors_world`` frames (name -> where the controller
+        holds it [m], world) is where they are on average. Its frames are then current."""
+        if not anchors_world:
+            raise ControllerError("the sensed kinematics needs at least one anchor frame")
+        model, data, q = self.model, self.data, self.q
+        q[self._servo_q] = sensed["joint_position"]
+        indices, angles = self.bush_deflections_rad(sensed)
+        q[indices] = angles
+        q[:7] = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
+        pin.framesForwardKinematics(model, data, q)
+        w, x, y, z = sensed["imu_orientation"]
+        world_imu = pin.Quaternion(w, x, y, z).normalized().toRotationMatrix()
+        waist = world_imu @ data.oMf[self._imu_frame].rotation.T  # the waist at identity
+        q[3:7] = pin.Quaternion(waist).coeffs()
+        pin.framesForwardKinematics(model, data, q)
+        frames = list(anchors_world)
+        held = np.array([anchors_world[f] for f in frames], dtype=float)
+        here = np.array([data.oMf[self.frame_id(f)].translation for f in frames])
+        if self.yaw_from_anchors and len(frames) > 1:
+            # The yaw that best turns the anchors' horizontal spread onto the held one (a
+            # real IMU's yaw drifts; its roll and pitch do not).
+            a, b = here[:, :2] - here[:, :2].mean(axis=0), held[:, :2] - held[:, :2].mean(axis=0)
+            yaw = np.arctan2(np.sum(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]), np.sum(a * b))
+            turn = pin.utils.rpyToMatrix(0.0, 0.0, yaw)
+            q[3:7] = pin.Quaternion(turn @ waist).coeffs()
+            pin.framesForwardKinematics(model, data, q)
+            here = np.array([data.oMf[self.frame_id(f)].translation for f in frames])
+        q[:3] = held.mean(axis=0) - here.mean(axis=0)
+        pin.framesForwardKinematics(model, data, q)
+        return q.copy()
+
+    def frame_position(self, name: str) -> np.ndarray:
+        """(3,) [m] world position of frame ``name`` at the last update()."""
+        return self.data.oMf[self.frame_id(name)].translation.copy()
