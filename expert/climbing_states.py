@@ -108,6 +108,10 @@ class ClimbContext:
     _sensed_at_s: float = field(default=-1.0, repr=False)  # sensed_frame_position's last tick
     # Per free limb, the filtered offset [m] of its model frame from the sensed one.
     sensed_offsets: dict[str, np.ndarray] = field(default_factory=dict)
+    # Per contact frame, where the real one was sensed when its contact was made [m, world]:
+    # the model's is off it by the limb's offset then, and the sensed kinematics would carry
+    # that error to every limb after (2 cm after the mount's steps).
+    anchors: dict[str, np.ndarray] = field(default_factory=dict)
 
     @classmethod
     def on_planned_stance(cls, controller: Controller, plan: Plan, index: int,
@@ -188,14 +192,16 @@ class ClimbContext:
 
     def sensed_frame_position(self, frame: str, sensed: dict) -> np.ndarray:
         """(3,) [m] where the real robot's ``frame`` is, world axes: the closed chain from the
-        sensors (:class:`expert.sensed_kinematics.SensedKinematics`), anchored where the model
-        holds the QP's soles (its clamps when no sole is held: a bar moves centimetres in a
-        loose clamp, a sole does not on its surface). Computed once per tick."""
+        sensors (:class:`expert.sensed_kinematics.SensedKinematics`), anchored at the QP's
+        soles (its clamps when no sole is held: a bar moves centimetres in a loose clamp, a
+        sole does not on its surface): where ``anchors`` has them, else where the model holds
+        them. Computed once per tick."""
         kinematics = self.controller.sensed_kinematics
         if self._sensed_at_s != self.time_s:
             frames = [c.frame for c in self.controller.qp.contacts.values()]
             soles = [f for f in frames if f in SOLE_FRAMES.values()]
-            anchors = {f: self.robot.data.oMf[self.robot.frame_id(f)].translation
+            anchors = {f: self.anchors[f] if f in self.anchors else
+                       self.robot.data.oMf[self.robot.frame_id(f)].translation
                        for f in (soles or frames)}
             kinematics.update(sensed, anchors)
             self._sensed_at_s = self.time_s
@@ -839,7 +845,8 @@ class BackOff(TimedState):
 
 class AddContact(State):
     """Puts the planned contact in the QP where the model's frame is (the no-motion
-    constraint holds it there) and drops the limb's own tasks."""
+    constraint holds it there), records where the real frame is sensed (an anchor of the
+    sensed kinematics, :attr:`ClimbContext.anchors`) and drops the limb's own tasks."""
 
     def __init__(self, target: PlannedContact) -> None:
         self.target = target
@@ -847,6 +854,8 @@ class AddContact(State):
 
     def run(self, context: ClimbContext, sensed: dict) -> bool:
         limb = self.target.limb
+        context.anchors[self.target.frame] = context.sensed_frame_position(self.target.frame,
+                                                                           sensed)
         context.drop_limb_tasks(limb)
         context.controller.add_contact(qp_contact(self.target, context.plan.ladder))
         if limb in HANDS:

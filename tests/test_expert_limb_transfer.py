@@ -3,9 +3,11 @@ limb moves to another rung and makes contact there (issue 3, test 4), carried ou
 climbing states between two planned stances; and the waist's orientation error with the
 ankle compliance compensation off and on (issue 3, test 6).
 
-The plan is the iso14122 climb with the firm grippers; the robot starts in the planned stance
-with both feet on rung 1 and both clamps on rung 6 (``reset(options={"initial_qpos": ...})``),
-and the right foot goes to rung 2.
+The plan is the iso14122 climb with the firm grippers; the robot starts in a planned stance
+(``reset(options={"initial_qpos": ...})``): with both feet on rung 1 and both clamps on rung
+6, the right foot goes to rung 2; with both clamps on rung 4, the right clamp goes to rung 5
+while the robot hangs from the left one (the clamp's real place is the sensed one, 4-6 cm off
+the controller's model).
 """
 
 import gymnasium as gym
@@ -18,6 +20,7 @@ from expert.climbing_states import HANDS
 from expert.fsm import DONE
 from expert.plan_execution import PlanExecution
 from expert.planner import plan_climb
+from expert.policy import expert_config
 from ladder_env.initial_posture import planned_qpos
 from models.hrp2 import GRIPPER_PRESETS
 from models.ladder_spec import ladder_preset
@@ -33,18 +36,19 @@ def plan():
                       target_rung=2)
 
 
-def foot_step(plan):
-    """(start, stop): the stances before and after the right foot goes from rung 1 to 2."""
+def limb_step(plan, limb: str, source: str, target: str) -> tuple[int, int]:
+    """(start, stop): the stances before ``limb`` leaves ``source`` and after it holds
+    ``target`` (a removal then an addition)."""
     for index in range(1, len(plan.stances) - 1):
         before, after = plan.stances[index - 1].stance, plan.stances[index + 1].stance
-        if (before.surface("right_foot") == "rung_1"
-                and after.surface("right_foot") == "rung_2"):
+        if before.surface(limb) == source and after.surface(limb) == target:
             return index - 1, index + 1
-    raise AssertionError("the plan has no step of the right foot from rung 1 to rung 2")
+    raise AssertionError(f"the plan has no step of the {limb} from {source} to {target}")
 
 
-def transfer(plan, compensation: bool) -> dict:
-    start, stop = foot_step(plan)
+def transfer(plan, compensation: bool, limb: str = "right_foot", source: str = "rung_1",
+             target: str = "rung_2") -> dict:
+    start, stop = limb_step(plan, limb, source, target)
     env = gym.make("LadderClimb-v0", gripper="firm", ladder=plan.ladder,
                    max_episode_steps=100_000)
     env.reset(seed=0)
@@ -56,9 +60,9 @@ def transfer(plan, compensation: bool) -> dict:
         "shut_clamps": shut})
     execution = PlanExecution(plan, start, stop, obs)
     execution.controller.compensation.enabled = compensation
-    held = [limb for limb in SITES if limb != "right_foot"]
-    site = {limb: sim.model.site(name).id for limb, name in SITES.items()}
-    held_start = {limb: sim.data.site_xpos[site[limb]].copy() for limb in held}
+    held = [other for other in SITES if other != limb]
+    site = {other: sim.model.site(name).id for other, name in SITES.items()}
+    held_start = {other: sim.data.site_xpos[site[other]].copy() for other in held}
     waist = sim.model.body("waist").id
     record = {"failure": "none", "waist_error_rad": [], "torque_ratio": 0.0, "solved": True}
     limit = sim.model.actuator_forcerange[:, 1]
@@ -84,8 +88,8 @@ def transfer(plan, compensation: bool) -> dict:
         execution_failure=execution.failure, outputs=[r.output for r in execution.log],
         contacts=info["contacts"], grasping=info["grasping"],
         right_ankle_n=float(np.linalg.norm(obs[sim.observation_structure["wrench_right_ankle"]][:3])),
-        held_motion_m=max(float(np.linalg.norm(sim.data.site_xpos[site[limb]] - held_start[limb]))
-                          for limb in held),
+        held_motion_m=max(float(np.linalg.norm(sim.data.site_xpos[site[other]] - held_start[other]))
+                          for other in held),
         duration_s=float(sim.data.time))
     env.close()
     return record
@@ -94,6 +98,15 @@ def transfer(plan, compensation: bool) -> dict:
 @pytest.fixture(scope="module")
 def runs(plan):
     return {"on": transfer(plan, compensation=True), "off": transfer(plan, compensation=False)}
+
+
+@pytest.fixture(scope="module")
+def hand_change():
+    # The plan as the expert makes it (its standing postures and grasp strategies).
+    plan = plan_climb(ladder_preset("iso14122"), jaw_stop_rad=GRIPPER_PRESETS["firm"].jaw_stop_rad,
+                      target_rung=2, settings=expert_config("LadderClimb-v0").planner)
+    return transfer(plan, compensation=True, limb="right_hand", source="rung_4",
+                    target="rung_5")
 
 
 def test_the_foot_reaches_the_next_rung_and_makes_contact(runs):
@@ -121,3 +134,14 @@ def test_the_compensation_reduces_the_waist_orientation_error(runs):
     on, off = (np.sqrt(np.mean(np.square(runs[k]["waist_error_rad"]))) for k in ("on", "off"))
     assert runs["off"]["failure"] == "none"
     assert off > 1.2 * on, f"waist RMS error: {off:.4f} rad off, {on:.4f} rad on"
+
+
+def test_the_right_clamp_goes_to_the_next_rung_while_the_robot_hangs_from_the_left(hand_change):
+    run = hand_change
+    assert run["failure"] == "none" and run["execution_failure"] == "", run["outputs"]
+    assert all(output == DONE for output in run["outputs"]), run["outputs"]
+    assert run["grasping"] == {"right_hand": "rung_5", "left_hand": "rung_4"}
+    assert run["contacts"]["right_foot"] == ("rung_1",)
+    assert run["contacts"]["left_foot"] == ("rung_1",)
+    assert run["held_motion_m"] < 0.03
+    assert run["solved"] and run["torque_ratio"] < 1.0
