@@ -611,7 +611,8 @@ class GraspLossWatch:
 
 class Regrasp(TimedState):
     """Re-establishes the grasp of ``limb``, a clamp the robot holds by whose jaw has opened:
-    commands it shut and waits, the other limbs held where they are, until its jaw is back
+    commands it shut and waits, the other limbs held where they are (a free one where it was
+    sensed at the start: the body leans on the loose clamp meanwhile), until its jaw is back
     within JAW_CONFIRM_RAD of its stop for ``confirm_s``; "regrasp_failed" after
     ``timeout_s``."""
 
@@ -623,9 +624,14 @@ class Regrasp(TimedState):
         super().start(context, sensed)
         context.controller.set_gripper(HANDS[self.limb], shut=True)
         self.shut_s = 0.0
+        self.free_limbs = {limb: context.sensed_frame_position(position.frame, sensed)
+                           for limb, (position, _) in context.limb_tasks.items()}
 
     def run(self, context: ClimbContext, sensed: dict) -> bool:
         self.tick(context)
+        for limb, held in self.free_limbs.items():
+            position, _ = context.limb_tasks[limb]
+            position.set_target(context.model_target(limb, position.frame, held, sensed))
         jaw = sensed_jaw_rad(context, sensed, self.limb)
         stop = context.plan.jaw_stop_rad
         self.shut_s = self.shut_s + context.controller.dt if jaw <= stop + JAW_CONFIRM_RAD else 0.0

@@ -76,7 +76,10 @@ class SensedKinematics:
             lever = frame.placement.rotation.T @ frame.placement.translation
             q_index = [model.idx_qs[model.getJointId(h)] for h in hinges]
             self._bushes.append((field_name, lever, q_index, float(stiffness)))
+        self._bush_q = np.array([i for _, _, q_index, _ in self._bushes for i in q_index])
+        self._bush_angles = np.zeros(len(self._bush_q))
         self.q = pin.neutral(model)
+        self.base_world = pin.SE3.Identity()  # the waist's sensed placement, world
         self._frame_ids: dict[str, int] = {}
 
     def frame_id(self, name: str) -> int:
@@ -87,52 +90,51 @@ class SensedKinematics:
             frame = self._frame_ids[name] = self.model.getFrameId(name)
         return frame
 
-    def bush_deflections_rad(self, sensed: dict[str, np.ndarray]) -> np.ndarray:
+    def bush_deflections_rad(self, sensed: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
         """(q indices, angles [rad]) of the bush hinges, from their force sensors' readings:
         the moment of the sensed wrench about the hinges over their stiffness."""
-        indices, angles = [], []
-        for field_name, lever, q_index, stiffness in self._bushes:
-            wrench = sensed[field_name]
-            moment = wrench[3:] + np.cross(lever, wrench[:3])  # about the hinges, sensor axes
-            indices += q_index
-            angles += [moment[0] / stiffness, moment[1] / stiffness]
-        return np.array(indices), np.clip(angles, -MAX_BUSH_DEFLECTION_RAD,
-                                          MAX_BUSH_DEFLECTION_RAD)
+        angles = self._bush_angles
+        for i, (field_name, lever, _, stiffness) in enumerate(self._bushes):
+            fx, fy, fz, tx, ty, _ = sensed[field_name]
+            # The moment about the hinges, sensor axes: torque + lever x force (x and y).
+            angles[2 * i] = (tx + lever[1] * fz - lever[2] * fy) / stiffness
+            angles[2 * i + 1] = (ty + lever[2] * fx - lever[0] * fz) / stiffness
+        return self._bush_q, np.clip(angles, -MAX_BUSH_DEFLECTION_RAD, MAX_BUSH_DEFLECTION_RAD)
 
     def update(self, sensed: dict[str, np.ndarray],
                anchors_world: dict[str, np.ndarray]) -> np.ndarray:
         """The sensed configuration (full model's nq) from ``sensed`` (the parsed observation),
         placed so that the mean of the ``anchors_world`` frames (name -> where the controller
-        holds it [m], world) is where they are on average. Its frames are then current."""
+        holds it [m], world) is where they are on average. frame_position() then reads it."""
         if not anchors_world:
             raise ControllerError("the sensed kinematics needs at least one anchor frame")
         model, data, q = self.model, self.data, self.q
         q[self._servo_q] = sensed["joint_position"]
         indices, angles = self.bush_deflections_rad(sensed)
         q[indices] = angles
+        # One pass of the kinematics, the waist at the origin; the waist's world placement
+        # then carries every frame (base_world).
         q[:7] = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
         pin.framesForwardKinematics(model, data, q)
         w, x, y, z = sensed["imu_orientation"]
         world_imu = pin.Quaternion(w, x, y, z).normalized().toRotationMatrix()
-        waist = world_imu @ data.oMf[self._imu_frame].rotation.T  # the waist at identity
-        q[3:7] = pin.Quaternion(waist).coeffs()
-        pin.framesForwardKinematics(model, data, q)
+        waist = world_imu @ data.oMf[self._imu_frame].rotation.T
         frames = list(anchors_world)
         held = np.array([anchors_world[f] for f in frames], dtype=float)
-        here = np.array([data.oMf[self.frame_id(f)].translation for f in frames])
+        local = np.array([data.oMf[self.frame_id(f)].translation for f in frames])
         if self.yaw_from_anchors and len(frames) > 1:
             # The yaw that best turns the anchors' horizontal spread onto the held one (a
             # real IMU's yaw drifts; its roll and pitch do not).
+            here = local @ waist.T
             a, b = here[:, :2] - here[:, :2].mean(axis=0), held[:, :2] - held[:, :2].mean(axis=0)
             yaw = np.arctan2(np.sum(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]), np.sum(a * b))
-            turn = pin.utils.rpyToMatrix(0.0, 0.0, yaw)
-            q[3:7] = pin.Quaternion(turn @ waist).coeffs()
-            pin.framesForwardKinematics(model, data, q)
-            here = np.array([data.oMf[self.frame_id(f)].translation for f in frames])
-        q[:3] = held.mean(axis=0) - here.mean(axis=0)
-        pin.framesForwardKinematics(model, data, q)
+            waist = pin.utils.rpyToMatrix(0.0, 0.0, yaw) @ waist
+        position = held.mean(axis=0) - (local @ waist.T).mean(axis=0)
+        self.base_world = pin.SE3(waist, position)
+        q[:3] = position
+        q[3:7] = pin.Quaternion(waist).coeffs()
         return q.copy()
 
     def frame_position(self, name: str) -> np.ndarray:
         """(3,) [m] world position of frame ``name`` at the last update()."""
-        return self.data.oMf[self.frame_id(name)].translation.copy()
+        return self.base_world.act(self.data.oMf[self.frame_id(name)].translation)
