@@ -6,13 +6,12 @@ import gymnasium as gym
 import numpy as np
 import pinocchio as pin
 import pytest
+from forward_reach import add_reaching_hands, move_hands
 
 import ladder_env  # noqa: F401
 from expert.compliance import ComplianceEstimator
 from expert.controller import Controller
 from expert.standing import stand
-from expert.tasks import FrameOrientationTask, FramePositionTask
-from ladder_env.initial_posture import HAND_ON_RUNG_ROTATION
 
 REACH_TICKS, HOLD_TICKS = 400, 600
 MEASURED_TICKS = 200  # the last ones: the integral terms have converged
@@ -32,21 +31,11 @@ def reach_forward(compensate: bool) -> dict:
         controller.compensation.compensate("com", INTEGRAL_GAIN)
         controller.compensation.compensate("waist", INTEGRAL_GAIN)
     com_target = tasks.com.target.copy()
-    hands = []
-    for side, y in (("r", -0.2), ("l", 0.2)):
-        site = f"{side}_gripper"
-        start = robot.data.oMf[robot.frame_id(site)].translation.copy()
-        position = FramePositionTask(robot, site, start, weight=50.0, stiffness=30.0)
-        controller.add_task(site, position)
-        controller.add_task(f"{site}_attitude", FrameOrientationTask(
-            robot, site, HAND_ON_RUNG_ROTATION, weight=20.0, axes=(0, 2)))
-        hands.append((position, start, np.array([0.22, y, 1.0])))  # in front of the ladder
+    hands = add_reaching_hands(controller)
     waist = sim.model.body("waist").id
     com_errors, tilts, estimate_errors = [], [], []
     for tick in range(REACH_TICKS + HOLD_TICKS):
-        fraction = min(1.0, (tick + 1) / REACH_TICKS)
-        for position, start, end in hands:
-            position.set_target(start + fraction * (end - start))
+        move_hands(hands, (tick + 1) / REACH_TICKS)
         obs, _, terminated, _, info = env.step(controller.step(obs))
         assert not terminated, info["failure"]
         if tick >= REACH_TICKS + HOLD_TICKS - MEASURED_TICKS:

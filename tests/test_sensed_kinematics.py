@@ -5,14 +5,13 @@ bushes; the sensed clamps are where MuJoCo has them, the controller's model's ar
 import gymnasium as gym
 import numpy as np
 import pytest
+from forward_reach import add_reaching_hands, move_hands
 
 import ladder_env  # noqa: F401
 from expert.collision_geometry import CollisionGeometry
 from expert.controller import Controller
 from expert.sensed_kinematics import SensedKinematics
 from expert.standing import stand
-from expert.tasks import FrameOrientationTask, FramePositionTask
-from ladder_env.initial_posture import HAND_ON_RUNG_ROTATION
 from models.errors import ControllerError
 from models.hrp2 import ANKLE_COMPLIANCE_JOINTS, WRIST_COMPLIANCE_JOINTS
 from models.ladder_spec import ladder_preset
@@ -28,24 +27,14 @@ def reach_forward(kinematics: SensedKinematics) -> dict:
     controller = Controller()
     stand(controller, obs)
     robot = controller.robot
-    hands = []
-    for side, y in (("r", -0.2), ("l", 0.2)):
-        site = f"{side}_gripper"
-        start = robot.data.oMf[robot.frame_id(site)].translation.copy()
-        position = FramePositionTask(robot, site, start, weight=50.0, stiffness=30.0)
-        controller.add_task(site, position)
-        controller.add_task(f"{site}_attitude", FrameOrientationTask(
-            robot, site, HAND_ON_RUNG_ROTATION, weight=20.0, axes=(0, 2)))
-        hands.append((position, start, np.array([0.22, y, 1.0])))
+    hands = add_reaching_hands(controller)
     model_errors = {f: 0.0 for f in FRAMES}
     sensed_errors = {f: 0.0 for f in FRAMES}
     bush_errors, bush_angles = [], []
     bushes = ANKLE_COMPLIANCE_JOINTS + WRIST_COMPLIANCE_JOINTS
     bush_q = [kinematics.model.idx_qs[kinematics.model.getJointId(n)] for n in bushes]
     for tick in range(REACH_TICKS + HOLD_TICKS):
-        fraction = min(1.0, (tick + 1) / REACH_TICKS)
-        for position, start, end in hands:
-            position.set_target(start + fraction * (end - start))
+        move_hands(hands, (tick + 1) / REACH_TICKS)
         obs, _, terminated, _, info = env.step(controller.step(obs))
         assert not terminated, info["failure"]
         if tick < REACH_TICKS:
