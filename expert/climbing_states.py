@@ -211,7 +211,7 @@ class ClimbContext:
                      sensed: dict) -> np.ndarray:
         """The model's target for the free ``limb``'s real ``frame`` to be at ``world_point``:
         the point plus the offset of the model's frame from the sensed one (the servos' sag,
-        the bushes, the clamps' gaps: 6-8 cm for a hand of the robot hanging from the other),
+        the bushes, the clamps' gaps: 3-6 cm for a hand of the robot hanging from the other),
         taken whole at the limb's first target (a path that starts at the sensed frame then
         starts at the model's), filtered over LIMB_OFFSET_FILTER_S after, and bounded by
         LIMB_MAX_OFFSET_M (a wrong estimate cannot run the limb away). The collision
@@ -291,8 +291,8 @@ class ClimbContext:
         """The free limb's frame tasks, made at the model's current placement if missing."""
         if limb not in self.limb_tasks:
             here = self.frame_placement(frame)
-            tasks = (FramePositionTask(self.robot, frame, here.translation,
-                                       weight=LIMB_POSITION_WEIGHT["hand" if limb in HANDS else "foot"],
+            weight = LIMB_POSITION_WEIGHT["hand" if limb in HANDS else "foot"]
+            tasks = (FramePositionTask(self.robot, frame, here.translation, weight=weight,
                                        stiffness=30.0),
                      FrameOrientationTask(self.robot, frame, here.rotation, weight=20.0,
                                           stiffness=30.0))
@@ -302,11 +302,10 @@ class ClimbContext:
         return self.limb_tasks[limb]
 
     def drop_limb_tasks(self, limb: str) -> None:
-        if self.sensed_offsets.pop(limb, None) is not None:
-            frame = self.limb_tasks[limb][0].frame if limb in self.limb_tasks else None
-            if frame is not None:
-                self.collision.geometry.set_sensed_shift(self._frame_joint(frame), None)
-        if self.limb_tasks.pop(limb, None) is not None:
+        self.sensed_offsets.pop(limb, None)
+        tasks = self.limb_tasks.pop(limb, None)
+        if tasks is not None:
+            self.collision.geometry.set_sensed_shift(self._frame_joint(tasks[0].frame), None)
             self.controller.remove_task(f"{limb}_position")
             self.controller.remove_task(f"{limb}_orientation")
 
@@ -521,7 +520,7 @@ HAND_REACH_M = 0.005  # the sensed clamp this close to its planned placement: sh
 HAND_LATERAL_ADMITTANCE = 5e-4  # [m/(N s)]: the clamp yields sideways to the bar's push
 HAND_INSERT_TIMEOUT_S = 2.0
 # A free limb's targets take in the sensed offset of its real frame from the model's this fast
-# [s], and no more than this far [m] (the hanging robot's hand is 6-8 cm off).
+# [s], and no more than this far [m] (the hanging robot's hand is 3-6 cm off).
 LIMB_OFFSET_FILTER_S = 0.3
 LIMB_MAX_OFFSET_M = 0.12
 HAND_OVERSHOOT_M = 0.03  # a clamp's approach target goes this far past its planned placement

@@ -224,12 +224,12 @@ def test_expert_re_establishes_a_grasp_lost_during_another_limbs_transfer():
     assert len(regrasp_left_clamp) * 0.005 >= PRY_S - 0.1
     # The free hand waits while the grasp is re-established: the real clamp is held where it
     # was sensed (its model target moves against the body's lean on the loose clamp), and it
-    # stops within a few cm (its momentum).
+    # stops within a centimetre (its momentum; measured 2.2 mm).
     assert np.ptp(np.array(regrasp_targets), axis=0).max() < 0.05
     waited = float(np.linalg.norm(regrasp_left_clamp[-1] - regrasp_left_clamp[0]))
     print(f"grasp lost at {regrasp.start_s:.2f} s, re-established in "
           f"{len(regrasp_left_clamp) * 0.005:.2f} s; the free clamp moved {waited * 1e3:.1f} mm "
           "meanwhile")
-    assert waited < 0.03
+    assert waited < 0.01
     assert info["grasping"] == {"right_hand": "rung_4", "left_hand": "rung_4"}
     env.close()
