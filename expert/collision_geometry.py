@@ -181,7 +181,7 @@ class CollisionGeometry:
         self._point = coal.Sphere(0.0)
         # Per reduced-model joint, a world translation [m] of its geoms: where the real
         # robot's are, off the model's (set_sensed_shift).
-        self.sensed_shifts: dict[int, np.ndarray] = {}
+        self._sensed_shifts: dict[int, np.ndarray] = {}
         capsules = [_bounding_capsule(shape) for shape in self.ladder_shapes.values()]
         self._ladder_capsules = (np.array([c[0] for c in capsules]).reshape(-1, 3),
                                  np.array([c[1] for c in capsules]).reshape(-1, 3),
@@ -236,16 +236,16 @@ class CollisionGeometry:
         witness points stay in the shifted world; ``shift_of`` gives what to take off them to
         put them on the model's body. None removes the shift."""
         if shift_m is None:
-            self.sensed_shifts.pop(joint, None)
+            self._sensed_shifts.pop(joint, None)
         else:
-            self.sensed_shifts[joint] = np.asarray(shift_m, dtype=float).copy()
+            self._sensed_shifts[joint] = np.asarray(shift_m, dtype=float).copy()
 
     def shift_of(self, joint: int) -> np.ndarray | None:
-        return self.sensed_shifts.get(joint)
+        return self._sensed_shifts.get(joint)
 
     def _joint_placement(self, data: pin.Data, joint: int) -> pin.SE3:
         placement = data.oMi[joint]
-        shift = self.sensed_shifts.get(joint)
+        shift = self._sensed_shifts.get(joint)
         if shift is None:
             return placement
         return pin.SE3(placement.rotation, placement.translation + shift)

@@ -54,12 +54,10 @@ class SensedKinematics:
     """The sensed configuration of the full model, and its frames' placements.
 
     Args:
-        wrist_compliance: False for a robot with rigid wrists (the environment's option of
-            the same name): the wrist hinges stay at 0.
         yaw_from_anchors: the waist's yaw fitted to the anchors' spread rather than the IMU's.
     """
 
-    def __init__(self, wrist_compliance: bool = True, yaw_from_anchors: bool = False) -> None:
+    def __init__(self, yaw_from_anchors: bool = False) -> None:
         self.yaw_from_anchors = yaw_from_anchors
         self.model = pinocchio_model(wrist_compliance=True)
         self.data = self.model.createData()
@@ -68,8 +66,6 @@ class SensedKinematics:
         self._imu_frame = model.getFrameId("imu")
         self._bushes = []
         for field_name, site, hinges, stiffness in BUSH_SENSORS:
-            if not wrist_compliance and hinges[0] in WRIST_COMPLIANCE_JOINTS:
-                continue
             frame = model.frames[model.getFrameId(site)]
             # The sensor's origin from the hinges' (both hinges sit at the roll hinge's
             # origin), in the sensor's axes.
