@@ -31,6 +31,7 @@ from expert.fsm import DONE, State
 from expert.gripper_force_control import GripperForceControl
 from expert.plan import Plan, PlannedContact, PlannedStance
 from expert.robot_model import BODY_JOINTS
+from expert.sole_load_control import SoleLoadControl
 from expert.stance_contacts import qp_contact
 from expert.stance_problem import clearance_pairs
 from expert.stances import LIMB_JOINT_PREFIX, LimbContact, Stance, rung_index
@@ -51,6 +52,10 @@ FEET_FEEDBACK_GAIN = 1e-4  # [m/(N s)]: 100 N off the plan moves the CoM 1 cm/s
 FEET_FEEDBACK_MAX_M = 0.05
 FORCE_CONTROL_MARGIN_M = 0.01  # past the bar's free travel: the real clamp lags the model's
 SOLE_FRAMES = {"right_foot": "r_sole", "left_foot": "l_sole"}
+# A held sole's load control on the ladder (expert.sole_load_control): 100 N off its planned
+# load moves the model's sole 1 cm/s along its normal, at most 2 cm.
+SOLE_LOAD_ADMITTANCE = 1e-4  # [m/(N s)]
+SOLE_LOAD_MAX_OFFSET_M = 0.02
 # The weight of a free limb's position task (the posture task's is 1). A clamp must get where
 # it is sent, within millimetres, when the sensed offset asks its arm for more than the plan's
 # posture gives: on the ladder, the right shoulder's roll at its limit, at 50 the transfer to
@@ -112,6 +117,8 @@ class ClimbContext:
     # the model's is off it by the limb's offset then, and the sensed kinematics would carry
     # that error to every limb after (2 cm after the mount's steps).
     anchors: dict[str, np.ndarray] = field(default_factory=dict)
+    # Per sole held on the ladder, the control of its real load (:meth:`refresh_sole_loads`).
+    sole_loads: dict[str, SoleLoadControl] = field(default_factory=dict)
 
     @classmethod
     def on_planned_stance(cls, controller: Controller, plan: Plan, index: int,
@@ -159,6 +166,7 @@ class ClimbContext:
         support: standing, the CoM (stiff) and the waist compensated, as on the floor
         (:mod:`expert.standing`); on the ladder, the waist only, the CoM's set point following
         the soles' planned forces instead (:meth:`feet_force_feedback`)."""
+        self.refresh_sole_loads()
         compensation = self.controller.compensation
         compensation.reset()
         self.com.error_offset = 0.0
@@ -262,9 +270,54 @@ class ClimbContext:
     def release_grip(self, hand: str) -> None:
         """Ends the force control of ``hand``'s clamp (before its contact leaves the QP)."""
         for control in [c for c in self.controller.force_controls
-                        if c.contact.name == hand]:
+                        if isinstance(c, GripperForceControl) and c.contact.name == hand]:
             control.release()
             self.controller.force_controls.remove(control)
+
+    def refresh_sole_loads(self) -> None:
+        """With both soles held on the ladder (neither on the ground), each gets a
+        :class:`SoleLoadControl` (from where the model's sole is then) towards its planned
+        share of what the two soles carry (:meth:`sole_load_target`): how the weight splits
+        between two soles is what the rigid model cannot tell. Standing, the CoM task sets it
+        (:mod:`expert.standing`). With one sole held, its load is what the clamps leave; with
+        the other on the floor, the next foot's transfer ended 20 mm short. A control ends
+        when its contact leaves the QP or that no longer holds."""
+        contacts = self.controller.qp.contacts
+        active = all(foot in contacts and self.surfaces.get(foot) not in GROUND
+                     for foot in SOLE_FRAMES)
+        for limb, control in list(self.sole_loads.items()):
+            if not active or contacts.get(limb) is not control.contact:
+                control.release()
+                self.controller.force_controls.remove(control)
+                del self.sole_loads[limb]
+        if not active:
+            return
+        for limb in SOLE_FRAMES:
+            if limb not in self.sole_loads:
+                control = SoleLoadControl(
+                    self.controller, limb,
+                    measured_force_n=lambda sensed, limb=limb: self.external_force(limb, sensed),
+                    target_force_n=lambda sensed, limb=limb: self.sole_load_target(limb, sensed),
+                    admittance_m_per_ns=SOLE_LOAD_ADMITTANCE, max_offset_m=SOLE_LOAD_MAX_OFFSET_M)
+                self.sole_loads[limb] = control
+                self.controller.force_controls.append(control)
+
+    def sole_load_target(self, sole: str, sensed: dict) -> np.ndarray | None:
+        """(3,) [N, world] the force ``sole`` should carry: its planned force, scaled so that
+        the two soles' planned vertical loads sum to what they carry now. Only the split is
+        asked of the soles: the clamps carry less weight than the plan (a loose clamp on a
+        round rung), and asking each sole for its planned load drove both model soles 15-19 mm
+        out of their rungs (the right hand's change on the 0.50 m ladder), where the free
+        clamp then struck the stringer and a servo switched off. None without a plan for
+        both."""
+        planned = [self.planned_forces.get(foot) for foot in SOLE_FRAMES]
+        if any(force is None for force in planned):
+            return None
+        planned_total = sum(float(force[2]) for force in planned)
+        if planned_total < 1.0:
+            return None
+        carried = sum(float(self.external_force(foot, sensed)[2]) for foot in SOLE_FRAMES)
+        return self.planned_forces[sole] * (carried / planned_total)
 
     def feet_force_feedback(self, sensed: dict) -> None:
         """Shifts the CoM task's set point towards the soles in the QP that carry less
@@ -397,15 +450,17 @@ class ForceAdmittance(TimedState):
     model's and the servos are position-controlled, so the real load on a contact is set by
     the strain the model lacks (the bushes, servo sag, clamp gaps), not by the QP: this is
     how a load leaves a limb before it is lifted, or reaches it after it touches down.
-    Done when the error stays under ``tolerance_n`` for ``confirm_s``; "<name>_timeout" after
-    ``timeout_s``."""
+    Done when the error stays under ``tolerance_n`` for ``confirm_s``; after ``timeout_s``,
+    "<name>_timeout" if ``required``, else done where it got to (``error_n``: how far)."""
 
     def __init__(self, limb: str, target_force_n, name: str, tolerance_n: float = 20.0,
                  admittance_m_per_ns: float = 6e-4, confirm_s: float = 0.1,
-                 timeout_s: float = 4.0) -> None:
+                 timeout_s: float = 4.0, required: bool = True) -> None:
         self.limb, self.target_force = limb, np.asarray(target_force_n, dtype=float)
         self.tolerance, self.admittance = tolerance_n, admittance_m_per_ns
         self.confirm_s, self.timeout_s, self.name = confirm_s, timeout_s, name
+        self.required = required
+        self.error_n = np.inf
 
     def start(self, context: ClimbContext, sensed: dict) -> None:
         super().start(context, sensed)
@@ -422,15 +477,17 @@ class ForceAdmittance(TimedState):
         position, _ = context.limb_tasks[self.limb]
         error = context.external_force(self.limb, sensed) - self.target_force
         position.set_target(position.target + self.admittance * error * context.controller.dt)
-        if float(np.linalg.norm(error)) < self.tolerance:
+        self.error_n = float(np.linalg.norm(error))
+        if self.error_n < self.tolerance:
             self.within_s += context.controller.dt
         else:
             self.within_s = 0.0
         if self.within_s >= self.confirm_s:
             return True
         if self.elapsed_s >= self.timeout_s:
-            self._output = (f"{self.name}_timeout: {self.limb} force off its target by "
-                            f"{np.linalg.norm(error):.0f} N")
+            if self.required:
+                self._output = (f"{self.name}_timeout: {self.limb} force off its target by "
+                                f"{self.error_n:.0f} N")
             return True
         return False
 
@@ -520,9 +577,12 @@ HAND_REACH_M = 0.005  # the sensed clamp this close to its planned placement: sh
 HAND_LATERAL_ADMITTANCE = 5e-4  # [m/(N s)]: the clamp yields sideways to the bar's push
 HAND_INSERT_TIMEOUT_S = 2.0
 # A free limb's targets take in the sensed offset of its real frame from the model's this fast
-# [s], and no more than this far [m] (the hanging robot's hand is 3-6 cm off).
+# [s], and no more than this far [m]: the hanging robot's hand is 3-6 cm off; after the second
+# hand change on the ladder (LadderClimb-v0, 0.60 m) 15-17 cm, the sensed clamp within 1 cm of
+# the real one.
 LIMB_OFFSET_FILTER_S = 0.3
-LIMB_MAX_OFFSET_M = 0.12
+LIMB_MAX_OFFSET_M = 0.2
+HAND_LOAD_TIMEOUT_S = 1.5  # a clamp shut on the ladder is loaded towards its plan this long
 HAND_OVERSHOOT_M = 0.03  # a clamp's approach target goes this far past its planned placement
 # A sole's: the robot hanging from its clamps sags several cm below the rigid model.
 FOOT_OVERSHOOT_M = 0.05
@@ -919,8 +979,16 @@ def change_states(plan: Plan, index: int) -> list[State]:
                    if plan.stances[i].stance.surface(limb)), None)
     states = [Transfer(limb, source, target, transition), Approach(limb, target)]
     # A sole is loaded with its planned force (else the real robot keeps its weight where it
-    # was); a clamp is not pushed or pulled to its plan's force: it takes load as the next
-    # contact to leave is unloaded, and a pull on a loose clamp would open it.
-    states.append(ShutClamp(limb, target) if limb in HANDS else Load(target))
+    # was). A clamp shut on the ladder is loaded towards its plan's force for a while, and
+    # goes on from where it got to: its approach left the arm pushing the bar (on rung 5,
+    # 135 N down on the hand where the plan has 131 N up), the other hand pulled twice its
+    # share, and when it let go the body swung onto one sole. Standing (the mount), a clamp
+    # is not loaded: it takes load as a foot leaves the floor.
+    if limb in HANDS:
+        states.append(ShutClamp(limb, target))
+        if not all(after.stance.surface(foot) in GROUND for foot in SOLE_FRAMES):
+            states.append(Load(target, required=False, timeout_s=HAND_LOAD_TIMEOUT_S))
+    else:
+        states.append(Load(target))
     states += [AddContact(target), ShiftPosture(after, name=f"shift_onto_{limb}")]
     return states

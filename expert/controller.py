@@ -77,7 +77,7 @@ class Controller:
         self.jaw_commands = self.jaw_targets.copy()  # the servo targets sent, moving to them
         self.compensation = ComplianceCompensation(self.robot)
         self.sensed_kinematics = SensedKinematics()  # where the real frames are, on demand
-        self.force_controls: list = []  # GripperForceControl objects, updated every tick
+        self.force_controls: list = []  # GripperForceControl, SoleLoadControl: updated every tick
         self.diagnostics = Diagnostics()
 
     # -- set-up -------------------------------------------------------------------------------
