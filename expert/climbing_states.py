@@ -165,7 +165,8 @@ class ClimbContext:
         """The core tasks' weights and the compliance compensation (paper III-B) for the
         support: standing, the CoM (stiff) and the waist compensated, as on the floor
         (:mod:`expert.standing`); on the ladder, the waist only, the CoM's set point following
-        the soles' planned forces instead (:meth:`feet_force_feedback`)."""
+        the soles' planned forces instead (:meth:`feet_force_feedback`), and with both soles on
+        rungs their load split controlled (:meth:`refresh_sole_loads`)."""
         self.refresh_sole_loads()
         compensation = self.controller.compensation
         compensation.reset()
@@ -981,8 +982,8 @@ def change_states(plan: Plan, index: int) -> list[State]:
     # A sole is loaded with its planned force (else the real robot keeps its weight where it
     # was). A clamp shut on the ladder is loaded towards its plan's force for a while, and
     # goes on from where it got to: its approach left the arm pushing the bar (on rung 5,
-    # 135 N down on the hand where the plan has 131 N up), the other hand pulled twice its
-    # share, and when it let go the body swung onto one sole. Standing (the mount), a clamp
+    # 135 N down on the hand where the plan has 131 N up), the other hand pulled three times
+    # its share, and when it let go the body swung onto one sole. Standing (the mount), a clamp
     # is not loaded: it takes load as a foot leaves the floor.
     if limb in HANDS:
         states.append(ShutClamp(limb, target))

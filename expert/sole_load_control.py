@@ -45,7 +45,8 @@ class SoleLoadControl:
             the offset holds).
         admittance_m_per_ns: [m/(N s)] the offset's rate per N of vertical-load error: at 1e-4,
             100 N off moves the model's sole 1 cm/s.
-        max_offset_m: the farthest [m] the model's sole goes from where the contact was made.
+        max_offset_m: the farthest [m] the model's sole goes from where it was when the
+            control started.
         weight, stiffness: of the position task.
     """
 
