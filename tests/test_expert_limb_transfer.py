@@ -16,7 +16,7 @@ import pinocchio as pin
 import pytest
 
 import ladder_env  # noqa: F401
-from expert.climbing_states import HANDS
+from expert.climbing_states import GROUND, HANDS, SOLE_FRAMES, change_states
 from expert.fsm import DONE
 from expert.plan_execution import PlanExecution
 from expert.planner import plan_climb
@@ -145,3 +145,19 @@ def test_the_right_clamp_goes_to_the_next_rung_while_the_robot_hangs_from_the_le
     assert run["contacts"]["left_foot"] == ("rung_1",)
     assert run["held_motion_m"] < 0.03
     assert run["solved"] and run["torque_ratio"] < 1.0
+
+
+def test_a_clamp_shut_on_the_ladder_is_loaded_before_its_contact_is_added(plan):
+    seen = set()
+    for index in range(1, len(plan.stances)):
+        before, after = plan.stances[index - 1].stance, plan.stances[index].stance
+        change = before.change_to(after)
+        limb = change.contact.limb
+        if change.kind == "remove" or limb not in HANDS:
+            continue
+        names = [state.name for state in change_states(plan, index)]
+        after_shut = names[names.index(f"shut_{limb}") + 1]
+        standing = all(after.surface(foot) in GROUND for foot in SOLE_FRAMES)
+        assert after_shut == (f"add_{limb}" if standing else f"load_{limb}"), (index, names)
+        seen.add(standing)
+    assert seen == {True, False}  # the plan has both: the mount's grasps and the climb's

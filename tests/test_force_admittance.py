@@ -1,0 +1,70 @@
+"""The climbing states' force admittance (expert/climbing_states.py: ForceAdmittance, the base of
+Load and Unload): the limb's position target moves with the force error, the state is done once
+the measured force holds within its tolerance, and at its timeout it fails the change only when
+the load is required (a clamp shut on the ladder goes on from where its load got to)."""
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from expert.climbing_states import ForceAdmittance
+from expert.fsm import DONE
+from expert.robot_model import RobotModel
+from expert.tasks import FrameOrientationTask, FramePositionTask
+
+DT = 0.005
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return RobotModel.load()
+
+
+def context_measuring(robot, force_n) -> SimpleNamespace:
+    """The part of a ClimbContext the state reads: the free limb's tasks, the control period
+    and the measured force (here a constant)."""
+    tasks = (FramePositionTask(robot, "r_gripper", np.zeros(3), weight=400.0, stiffness=30.0),
+             FrameOrientationTask(robot, "r_gripper", np.eye(3), weight=20.0, stiffness=30.0))
+    return SimpleNamespace(limb_tasks={"right_hand": tasks}, controller=SimpleNamespace(dt=DT),
+                           external_force=lambda limb, sensed: np.asarray(force_n, dtype=float))
+
+
+def run_to_end(state, context) -> int:
+    state.start(context, {})
+    for tick in range(1, 10_000):
+        if state.run(context, {}):
+            state.teardown(context)
+            return tick
+    raise AssertionError(f"{state.name} never ended")
+
+
+def test_a_required_load_that_times_out_fails_with_its_error(robot):
+    context = context_measuring(robot, (0.0, 0.0, 100.0))
+    state = ForceAdmittance("right_hand", (0.0, 0.0, 150.0), "load_right_hand", timeout_s=0.5)
+    ticks = run_to_end(state, context)
+    assert ticks == pytest.approx(0.5 / DT, abs=1)
+    assert state.output() == "load_right_hand_timeout: right_hand force off its target by 50 N"
+    # The target moved against the error, admittance x error x time: 6e-4 x -50 N x 0.5 s.
+    position = context.limb_tasks["right_hand"][0]
+    np.testing.assert_allclose(position.target, [0.0, 0.0, -0.015], atol=2e-4)
+
+
+def test_a_load_that_is_not_required_goes_on_where_it_got_to(robot):
+    context = context_measuring(robot, (0.0, 0.0, 100.0))
+    state = ForceAdmittance("right_hand", (0.0, 0.0, 150.0), "load_right_hand", timeout_s=0.5,
+                            required=False)
+    assert run_to_end(state, context) == pytest.approx(0.5 / DT, abs=1)
+    assert state.output() == DONE
+    assert state.error_n == pytest.approx(50.0)
+
+
+def test_a_force_within_tolerance_is_confirmed_and_the_gains_restored(robot):
+    context = context_measuring(robot, (5.0, 0.0, 145.0))
+    state = ForceAdmittance("right_hand", (0.0, 0.0, 150.0), "load_right_hand", tolerance_n=20.0,
+                            confirm_s=0.1)
+    assert run_to_end(state, context) == pytest.approx(0.1 / DT, abs=1)
+    assert state.output() == DONE
+    position, orientation = context.limb_tasks["right_hand"]
+    assert (position.weight, orientation.weight) == (400.0, 20.0)
+    assert position.stiffness == orientation.stiffness == 30.0
