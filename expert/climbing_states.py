@@ -52,8 +52,9 @@ FEET_FEEDBACK_GAIN = 1e-4  # [m/(N s)]: 100 N off the plan moves the CoM 1 cm/s
 FEET_FEEDBACK_MAX_M = 0.05
 FORCE_CONTROL_MARGIN_M = 0.01  # past the bar's free travel: the real clamp lags the model's
 SOLE_FRAMES = {"right_foot": "r_sole", "left_foot": "l_sole"}
-# A held sole's load control on the ladder (expert.sole_load_control): 100 N off its planned
-# load moves the model's sole 1 cm/s along its normal, at most 2 cm.
+# A held sole's load control on the ladder (expert.sole_load_control): 100 N off its target
+# (its planned share of the soles' weight) moves the model's sole 1 cm/s along its normal, at
+# most 2 cm.
 SOLE_LOAD_ADMITTANCE = 1e-4  # [m/(N s)]
 SOLE_LOAD_MAX_OFFSET_M = 0.02
 # The weight of a free limb's position task (the posture task's is 1). A clamp must get where
@@ -987,7 +988,7 @@ def change_states(plan: Plan, index: int) -> list[State]:
     # is not loaded: it takes load as a foot leaves the floor.
     if limb in HANDS:
         states.append(ShutClamp(limb, target))
-        if not all(after.stance.surface(foot) in GROUND for foot in SOLE_FRAMES):
+        if not after.stance.stands_on_ground:
             states.append(Load(target, required=False, timeout_s=HAND_LOAD_TIMEOUT_S))
     else:
         states.append(Load(target))

@@ -240,10 +240,8 @@ def stance_problem(robot: RobotModel, collision: CollisionGeometry, ladder: Ladd
                for limb in stance.contacts]
     reference = reference_posture(robot, ladder, stance) if q_ref is None else q_ref
     # Standing on both soles, the CoM is drawn over them (PostureWeights.com_centering).
-    grounded = all(stance.surface(foot) in (FLOOR, LANDING) for foot in ("right_foot",
-                                                                         "left_foot"))
     return PostureProblem(robot, targets, reference, weights=weights or PostureWeights(),
-                          com_over_frames=("r_sole", "l_sole") if grounded else (),
+                          com_over_frames=("r_sole", "l_sole") if stance.stands_on_ground else (),
                           collision=collision,
                           clearance_pairs=clearance_pairs(collision, stance,
                                                           released=released))

@@ -144,6 +144,11 @@ class Stance:
     def limbs(self) -> tuple[str, ...]:
         return tuple(c.limb for c in self.contacts)
 
+    @property
+    def stands_on_ground(self) -> bool:
+        """Both soles on the floor or the landing, whatever the hands hold."""
+        return all(self.surface(foot) in FOOT_SURFACES for foot in FEET)
+
     def apply(self, change: ContactChange) -> Stance:
         """The stance after ``change``; raises :class:`PlanningError` if it does not apply."""
         current = self.surface(change.contact.limb)

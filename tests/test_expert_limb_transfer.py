@@ -16,7 +16,7 @@ import pinocchio as pin
 import pytest
 
 import ladder_env  # noqa: F401
-from expert.climbing_states import GROUND, HANDS, SOLE_FRAMES, change_states
+from expert.climbing_states import HANDS, change_states
 from expert.fsm import DONE
 from expert.plan_execution import PlanExecution
 from expert.planner import plan_climb
@@ -157,7 +157,7 @@ def test_a_clamp_shut_on_the_ladder_is_loaded_before_its_contact_is_added(plan):
             continue
         names = [state.name for state in change_states(plan, index)]
         after_shut = names[names.index(f"shut_{limb}") + 1]
-        standing = all(after.surface(foot) in GROUND for foot in SOLE_FRAMES)
+        standing = after.stands_on_ground
         assert after_shut == (f"add_{limb}" if standing else f"load_{limb}"), (index, names)
         seen.add(standing)
     assert seen == {True, False}  # the plan has both: the mount's grasps and the climb's
