@@ -227,6 +227,9 @@ class _Context:
                    if model.names[j].startswith(prefix)]
             for limb, prefix in LIMB_JOINT_PREFIX.items()}
         self.iterations = 0  # SQP iterations spent by this run
+        # The latest solve that did not converge ("<where>: <status>"): what a budget error
+        # reports as the constraint that would not hold.
+        self.last_failure = ""
         # Where the first stance's contacts are, when the robot stands there (q_start): held
         # by every problem of that stance, the global windows' included.
         self.start_placements: dict[str, pin.SE3] = {}
@@ -235,13 +238,19 @@ class _Context:
         """Counts ``result``'s iterations against the budget, a global solve's times the square
         of its ``stances``: its iterations cost more than its stances' single ones (on the
         scaffold, 5074 repair iterations counted once per stance took 15 minutes, where a
-        climb's 800 one-stance iterations take 10-30 s). Returns ``result``."""
+        climb's 800 one-stance iterations take 10-30 s). Returns ``result``. The budget's
+        error names the latest solve that did not converge and its worst residuals (on a
+        ladder too narrow for the clamps, a contact that does not hold)."""
         self.iterations += result.iterations * stances**2
+        if not result.converged:
+            self.last_failure = f"{where}: {result.status}"
         budget = self.settings.max_total_iterations
         if budget is not None and self.iterations > budget:
+            failed = (f"; the last solve that failed, {self.last_failure}"
+                      if self.last_failure else "")
             raise PlanningBudgetError(
                 f"planning stopped at {where}: {self.iterations} SQP iterations spent, over "
-                f"the budget of {budget} (PlannerSettings.max_total_iterations)")
+                f"the budget of {budget} (PlannerSettings.max_total_iterations){failed}")
         return result
 
     def problem(self, stance: Stance, fixed: dict[str, pin.SE3] | None = None,

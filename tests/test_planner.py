@@ -188,6 +188,8 @@ def test_the_iteration_budget_stops_a_search_the_same_way_every_time(robot):
             plan_stances(ISO, stances, jaw_stop_rad=JAW_STOP, settings=settings, robot=robot)
         messages.append(str(caught.value))
     assert "stance 1" in messages[0] and messages[0] == messages[1]
+    # It names what would not hold: the clamp short of rung 9, out of reach from the floor.
+    assert "the last solve that failed, stance 1: not_converged: contact:right_hand" in messages[0]
     with pytest.raises(PlanningError, match="max_total_iterations 0"):
         PlannerSettings(max_total_iterations=0)
 
