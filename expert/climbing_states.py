@@ -63,6 +63,24 @@ SOLE_LOAD_MAX_OFFSET_M = 0.02
 # rung 5 ended 20 mm short; at 400 the chest turns and the clamp gets there. A sole's stays at
 # 50: at 400 the mount's first step drove the standing knee's servo off.
 LIMB_POSITION_WEIGHT = {"hand": 400.0, "foot": 50.0}
+LIMB_ORIENTATION_WEIGHT = 20.0
+# On the ladder (the soles not both on the ground) a clamp carried to its next rung asks its
+# arm for more than the plan's posture gives. The model then holds the other contacts where
+# their frames were when each was added (15 cm off the real ones on the iso14122 ladder 0.60 m
+# wide), so its posture cannot be the plan's, and the shoulder roll is at its limit. There the
+# clamp's position weighs 1000, its orientation 5 while it is carried (20 again for the
+# approach), and its transfer is done within 30 mm of the approach start (the approach
+# confirms on the palm's touch or the sensed clamp's reach). Measured on that ladder, the right
+# hand's change from rung 5 to 6 (LadderClimb-v0, firm, seed 0, forked at 66 s):
+# - as standing (400, 20, 15 mm): 50 mm short;
+# - position 1000 alone: 32 mm short;
+# - orientation 5 alone: 42 mm short;
+# - both: 20 mm short;
+# - both, done within 30 mm: shut on rung 6.
+LADDER_HAND_POSITION_WEIGHT = 1000.0
+LADDER_HAND_TRANSFER_ORIENTATION_WEIGHT = 5.0
+LADDER_HAND_TRANSFER_REACH_M = 0.03
+LIMB_TRANSFER_REACH_M = 0.015
 # K_i / K_p of the compensated CoM and waist tasks [1/s]. At 3/s the integrators oscillate on
 # soft ankle bushes (the randomization's 400-5000 N m/rad): the standing robot fell in its first
 # reach at 800 N m/rad and below; at 1/s it mounts at 400 (35.1 s) as at 5000 (25.7 s).
@@ -346,11 +364,14 @@ class ClimbContext:
         """The free limb's frame tasks, made at the model's current placement if missing."""
         if limb not in self.limb_tasks:
             here = self.frame_placement(frame)
-            weight = LIMB_POSITION_WEIGHT["hand" if limb in HANDS else "foot"]
+            if limb in HANDS and not self.standing:
+                weight = LADDER_HAND_POSITION_WEIGHT
+            else:
+                weight = LIMB_POSITION_WEIGHT["hand" if limb in HANDS else "foot"]
             tasks = (FramePositionTask(self.robot, frame, here.translation, weight=weight,
                                        stiffness=30.0),
-                     FrameOrientationTask(self.robot, frame, here.rotation, weight=20.0,
-                                          stiffness=30.0))
+                     FrameOrientationTask(self.robot, frame, here.rotation,
+                                          weight=LIMB_ORIENTATION_WEIGHT, stiffness=30.0))
             self.controller.add_task(f"{limb}_position", tasks[0])
             self.controller.add_task(f"{limb}_orientation", tasks[1])
             self.limb_tasks[limb] = tasks
@@ -709,13 +730,15 @@ class Transfer(TimedState):
     """Moves the free ``limb`` from where it is to the start of its approach to ``target``
     (the planned contact): away from its surface, then across, clear of the ladder (lifted
     and behind for a sole), while the core tasks ramp to ``body`` (the next transition
-    posture). Done when the last waypoint is reached within ``reach_m``;
+    posture). Done when the last waypoint is reached within ``reach_m`` (None: 30 mm for a
+    clamp on the ladder, where its orientation also weighs less while it is carried, 15 mm
+    otherwise: see LADDER_HAND_POSITION_WEIGHT);
     "transfer_blocked" after ``timeout_s`` beyond the path's time; "grasp_lost: <hand> ..."
     as soon as a clamp the robot holds by opens (:class:`GraspLossWatch`), the limb stopped
     where it is (``lost_limb`` names the clamp)."""
 
     def __init__(self, limb: str, source: str | None, target: PlannedContact,
-                 body: PlannedStance, segment_s: float = 1.0, reach_m: float = 0.015,
+                 body: PlannedStance, segment_s: float = 1.0, reach_m: float | None = None,
                  timeout_s: float = 2.0) -> None:
         self.limb, self.target, self.body_posture = limb, target, body
         self.source = source or ""
@@ -731,6 +754,12 @@ class Transfer(TimedState):
             context.controller.set_gripper(HANDS[self.limb], shut=False)
         frame = self.target.frame
         position, orientation = context.limb_task(self.limb, frame)
+        on_ladder_hand = self.limb in HANDS and not context.standing
+        self.reach = self.reach_m
+        if self.reach is None:
+            self.reach = LADDER_HAND_TRANSFER_REACH_M if on_ladder_hand else LIMB_TRANSFER_REACH_M
+        orientation.weight = (LADDER_HAND_TRANSFER_ORIENTATION_WEIGHT if on_ladder_hand
+                              else LIMB_ORIENTATION_WEIGHT)
         here = context.frame_placement(frame)
         here.translation = context.sensed_frame_position(frame, sensed)  # the real limb's path
         if self.limb.endswith("foot"):
@@ -771,7 +800,7 @@ class Transfer(TimedState):
         if progress >= segments:
             error = np.linalg.norm(self.waypoints[-1]
                                    - context.sensed_frame_position(frame, sensed))
-            if error <= self.reach_m:
+            if error <= self.reach:
                 return True
             if self.elapsed_s >= self.segment_s * segments + self.timeout_s:
                 self._output = f"transfer_blocked: {self.limb} {error * 1e3:.0f} mm short"
@@ -807,7 +836,8 @@ class Approach(TimedState):
 
     def start(self, context: ClimbContext, sensed: dict) -> None:
         super().start(context, sensed)
-        self.position, _ = context.limb_task(self.limb, self.target.frame)
+        self.position, orientation = context.limb_task(self.limb, self.target.frame)
+        orientation.weight = LIMB_ORIENTATION_WEIGHT  # a carried clamp's was lower
         self.begin = context.sensed_frame_position(self.target.frame, sensed)
         goal = self.target.placement_world[:3, 3]
         direction = goal - self.begin
@@ -897,7 +927,8 @@ class BackOff(TimedState):
 
     def start(self, context: ClimbContext, sensed: dict) -> None:
         super().start(context, sensed)
-        self.position, _ = context.limb_task(self.limb, self.target.frame)
+        self.position, orientation = context.limb_task(self.limb, self.target.frame)
+        orientation.weight = LIMB_ORIENTATION_WEIGHT  # a carried clamp's was lower
         self.begin = context.sensed_frame_position(self.target.frame, sensed)
         self.end = self.target.placement_world[:3, 3] + approach_offset(
             self.limb, self.target.placement_world)

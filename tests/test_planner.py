@@ -12,6 +12,7 @@ from expert.climbing_pattern import climbing_sequence, user_sequence
 from expert.plan import Plan
 from expert.plan_checker import check_plan
 from expert.planner import PlannerSettings, Strategy, plan_climb, plan_stances
+from expert.policy import expert_config
 from expert.robot_model import RobotModel
 from expert.stances import Stance, rung_index
 from models.errors import (
@@ -63,6 +64,28 @@ def test_climb_passes_the_checker(robot, climb_plan):
           f"worst contact error {worst['contact_position_m'] * 1e3:.3f} mm, "
           f"{np.rad2deg(worst['contact_angle_rad']):.3f} deg; equilibrium "
           f"{worst['equilibrium_force_n']:.2e} N, {worst['equilibrium_moment_nm']:.2e} N m")
+
+
+def test_the_norms_widest_steepest_corner_is_planned_up_and_down(robot):
+    """The iso14122 corner of the widest clear width, largest pitch and thickest rung, with
+    the expert's planner settings: a climb to rung 4 and its descent, both passing the
+    checker (measured: 35 stances in 13 s)."""
+    ladder = ISO.replace(pitch=0.30, first_rung_height=0.30, clear_width=0.60,
+                         rung_diameter=0.035)
+    plan = plan_climb(ladder, jaw_stop_rad=JAW_STOP, target_rung=4, robot=robot,
+                      settings=expert_config("LadderClimb-v0").planner)
+    final = plan.stances[-1].stance
+    assert final.surface("right_foot") == "rung_4" and final.surface("left_foot") == "rung_4"
+    up, down = check_plan(plan, robot), check_plan(plan.reversed(), robot)
+    assert up.passed, str(up)
+    assert down.passed, str(down)
+    worst = max(w.get("contact_position_m", 0.0) for w in up.worst)
+    assert worst < 1e-3  # [m] every contact on its rung
+    # The hands grasp the rungs 0.24 m from the centre line, as far out as the clamp's
+    # clearance to the stringers lets them: the shoulder rolls' inward limit binds nearer in.
+    hands = [abs(c.placement_world[1, 3]) for s in plan.stances for c in s.contacts
+             if c.limb.endswith("hand")]
+    assert min(hands) > 0.23
 
 
 def test_transition_postures_unload_the_changed_contact(climb_plan):
