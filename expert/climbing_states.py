@@ -69,7 +69,7 @@ LIMB_ORIENTATION_WEIGHT = 20.0
 # their frames were when each was added (15 cm off the real ones on the iso14122 ladder 0.60 m
 # wide), so its posture cannot be the plan's, and the shoulder roll is at its limit. There the
 # clamp's position weighs 1000, its orientation 5 while it is carried (20 again for the
-# approach), and its transfer is done within 30 mm of the approach start (the approach
+# approach), and its transfer is done within 45 mm of the approach start (the approach
 # confirms on the palm's touch or the sensed clamp's reach). Measured on that ladder, the right
 # hand's change from rung 5 to 6 (LadderClimb-v0, firm, seed 0, forked at 66 s):
 # - as standing (400, 20, 15 mm): 50 mm short;
@@ -77,9 +77,11 @@ LIMB_ORIENTATION_WEIGHT = 20.0
 # - orientation 5 alone: 42 mm short;
 # - both: 20 mm short;
 # - both, done within 30 mm: shut on rung 6.
+# The left hand's change to rung 6 that follows then ended 30 mm short; done within 45 mm, it
+# shuts on rung 6 too.
 LADDER_HAND_POSITION_WEIGHT = 1000.0
 LADDER_HAND_TRANSFER_ORIENTATION_WEIGHT = 5.0
-LADDER_HAND_TRANSFER_REACH_M = 0.03
+LADDER_HAND_TRANSFER_REACH_M = 0.045
 LIMB_TRANSFER_REACH_M = 0.015
 # K_i / K_p of the compensated CoM and waist tasks [1/s]. At 3/s the integrators oscillate on
 # soft ankle bushes (the randomization's 400-5000 N m/rad): the standing robot fell in its first
@@ -730,7 +732,7 @@ class Transfer(TimedState):
     """Moves the free ``limb`` from where it is to the start of its approach to ``target``
     (the planned contact): away from its surface, then across, clear of the ladder (lifted
     and behind for a sole), while the core tasks ramp to ``body`` (the next transition
-    posture). Done when the last waypoint is reached within ``reach_m`` (None: 30 mm for a
+    posture). Done when the last waypoint is reached within ``reach_m`` (None: 45 mm for a
     clamp on the ladder, where its orientation also weighs less while it is carried, 15 mm
     otherwise: see LADDER_HAND_POSITION_WEIGHT);
     "transfer_blocked" after ``timeout_s`` beyond the path's time; "grasp_lost: <hand> ..."
