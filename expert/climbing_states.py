@@ -38,7 +38,7 @@ from expert.stances import LIMB_JOINT_PREFIX, LimbContact, Stance, rung_index
 from expert.tasks import ComTask, FrameOrientationTask, FramePositionTask, PostureTask
 from models.errors import ControllerError
 from models.hrp2 import spec as hrp2_spec
-from models.hrp2.gripper import bar_free_travel_m
+from models.hrp2.gripper import CAVITY_HALF_WIDTH, bar_free_travel_m
 from models.ladder_spec import FLOOR, LANDING, LadderSpec
 
 HANDS = {"right_hand": "right", "left_hand": "left"}
@@ -69,7 +69,7 @@ LIMB_ORIENTATION_WEIGHT = 20.0
 # their frames were when each was added (15 cm off the real ones on the iso14122 ladder 0.60 m
 # wide), so its posture cannot be the plan's, and the shoulder roll is at its limit. There the
 # clamp's position weighs 1000, its orientation 5 while it is carried (20 again for the
-# approach), and its transfer is done within 45 mm of the approach start (the approach
+# approach), and its transfer is done within 30 mm of the approach start (the approach
 # confirms on the palm's touch or the sensed clamp's reach). Measured on that ladder, the right
 # hand's change from rung 5 to 6 (LadderClimb-v0, firm, seed 0, forked at 66 s):
 # - as standing (400, 20, 15 mm): 50 mm short;
@@ -77,11 +77,12 @@ LIMB_ORIENTATION_WEIGHT = 20.0
 # - orientation 5 alone: 42 mm short;
 # - both: 20 mm short;
 # - both, done within 30 mm: shut on rung 6.
-# The left hand's change to rung 6 that follows then ended 30 mm short; done within 45 mm, it
-# shuts on rung 6 too.
+# The left hand's change to rung 6 that follows then ends 30 mm short. Done within 45 mm, its
+# approach came in aslant: a wall struck the rung 58 mm across the mouth from the cavity, and
+# the jaw shut beside the bar (hence the approach's mouth check, HAND_MOUTH_HALF_WIDTH_M).
 LADDER_HAND_POSITION_WEIGHT = 1000.0
 LADDER_HAND_TRANSFER_ORIENTATION_WEIGHT = 5.0
-LADDER_HAND_TRANSFER_REACH_M = 0.045
+LADDER_HAND_TRANSFER_REACH_M = 0.03
 LIMB_TRANSFER_REACH_M = 0.015
 # K_i / K_p of the compensated CoM and waist tasks [1/s]. At 3/s the integrators oscillate on
 # soft ankle bushes (the randomization's 400-5000 N m/rad): the standing robot fell in its first
@@ -615,6 +616,10 @@ FOOT_OVERSHOOT_M = 0.05
 # wrist sensor's noise is about 1 N; the jaw wide open, nothing else pushes back along it).
 HAND_PALM_FORCE_N = 8.0
 HAND_PALM_TOUCH_S = 0.05
+# A push against the approach is the bar on the palm only with the sensed clamp this close to
+# its goal across the approach [m]: the cavity's half width. Farther, a wall or the lip struck
+# the bar outside the mouth.
+HAND_MOUTH_HALF_WIDTH_M = CAVITY_HALF_WIDTH
 JAW_CONFIRM_RAD = 0.1  # a shut jaw this close to its stop [rad] holds the bar in its cavity
 JAW_AT_TARGET_RAD = 0.05  # an opening jaw this close to its open target [rad] is open
 
@@ -732,7 +737,7 @@ class Transfer(TimedState):
     """Moves the free ``limb`` from where it is to the start of its approach to ``target``
     (the planned contact): away from its surface, then across, clear of the ladder (lifted
     and behind for a sole), while the core tasks ramp to ``body`` (the next transition
-    posture). Done when the last waypoint is reached within ``reach_m`` (None: 45 mm for a
+    posture). Done when the last waypoint is reached within ``reach_m`` (None: 30 mm for a
     clamp on the ladder, where its orientation also weighs less while it is carried, 15 mm
     otherwise: see LADDER_HAND_POSITION_WEIGHT);
     "transfer_blocked" after ``timeout_s`` beyond the path's time; "grasp_lost: <hand> ..."
@@ -866,8 +871,12 @@ class Approach(TimedState):
             self.position.set_target(context.model_target(self.limb, frame,
                                                           path_point + self.side_shift, sensed))
             goal = self.target.placement_world[:3, 3] + self.side_shift
-            error = float(np.linalg.norm(goal - context.sensed_frame_position(frame, sensed)))
-            self.touch_s = self.touch_s + context.controller.dt if axial >= self.threshold else 0.0
+            to_goal = goal - context.sensed_frame_position(frame, sensed)
+            error = float(np.linalg.norm(to_goal))
+            across = to_goal - float(to_goal @ self.direction) * self.direction
+            at_mouth = float(np.linalg.norm(across)) <= HAND_MOUTH_HALF_WIDTH_M
+            pressed = axial >= self.threshold and at_mouth
+            self.touch_s = self.touch_s + context.controller.dt if pressed else 0.0
             if self.touch_s >= HAND_PALM_TOUCH_S:
                 return True  # the palm on the bar
             if travelled >= self.length and error < HAND_REACH_M:
