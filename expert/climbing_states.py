@@ -617,8 +617,9 @@ FOOT_OVERSHOOT_M = 0.05
 HAND_PALM_FORCE_N = 8.0
 HAND_PALM_TOUCH_S = 0.05
 # A push against the approach is the bar on the palm only with the sensed clamp this close to
-# its goal across the approach [m]: the cavity's half width. Farther, a wall or the lip struck
-# the bar outside the mouth.
+# its goal along the cavity's width (the clamp frame's x) [m]: the cavity's half width.
+# Farther, a wall or the lip struck the bar outside the mouth (an approach that starts off the
+# mouth's axis comes in aslant, so its own direction does not tell).
 HAND_MOUTH_HALF_WIDTH_M = CAVITY_HALF_WIDTH
 JAW_CONFIRM_RAD = 0.1  # a shut jaw this close to its stop [rad] holds the bar in its cavity
 JAW_AT_TARGET_RAD = 0.05  # an opening jaw this close to its open target [rad] is open
@@ -873,8 +874,8 @@ class Approach(TimedState):
             goal = self.target.placement_world[:3, 3] + self.side_shift
             to_goal = goal - context.sensed_frame_position(frame, sensed)
             error = float(np.linalg.norm(to_goal))
-            across = to_goal - float(to_goal @ self.direction) * self.direction
-            at_mouth = float(np.linalg.norm(across)) <= HAND_MOUTH_HALF_WIDTH_M
+            across = float(to_goal @ self.target.placement_world[:3, 0])  # the cavity's width
+            at_mouth = abs(across) <= HAND_MOUTH_HALF_WIDTH_M
             pressed = axial >= self.threshold and at_mouth
             self.touch_s = self.touch_s + context.controller.dt if pressed else 0.0
             if self.touch_s >= HAND_PALM_TOUCH_S:

@@ -1,14 +1,16 @@
 """A clamp's approach to its bar (expert/climbing_states.py: Approach): a push back along the
 approach confirms the bar on the palm only when the sensed clamp is at the mouth, within the
-cavity's half width of its goal across the approach. A wall striking the bar outside the mouth
-pushes back too; confirmed there, the jaw would shut beside the bar (measured in
-LadderClimb-v0: 58 mm across the mouth, after which the clamp came off the rung)."""
+cavity's half width of its goal along the cavity's width (the clamp frame's x). A wall striking
+the bar outside the mouth pushes back too; confirmed there, the jaw would shut beside the bar.
+Measured in LadderClimb-v0: the rung 53-58 mm across the mouth and 41 mm short of the cavity,
+after an approach that came in aslant; the clamp then came off the rung as it was loaded."""
 
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
+from expert import climbing_states
 from expert.climbing_states import HAND_MOUTH_HALF_WIDTH_M, Approach
 from expert.fsm import DONE
 from expert.plan import PlannedContact
@@ -16,9 +18,9 @@ from expert.robot_model import RobotModel
 from expert.tasks import FrameOrientationTask, FramePositionTask
 
 DT = 0.005
-GOAL = np.array([0.30, -0.24, 1.30])  # [m] the planned clamp placement, world
-START = GOAL + np.array([0.0, 0.0, -0.10])  # the approach comes up from below the bar
-STRIKE_M = 0.02  # the clamp meets something this far before its goal along the approach
+GOAL = np.array([0.30, -0.24, 1.30])  # [m] the planned clamp placement, world; its frame's
+# axes are the world's: x across the cavity's mouth, z along it
+MOUTH_AXIS_START = GOAL + np.array([0.0, 0.0, -0.10])  # the approach start, below the bar
 
 
 @pytest.fixture(scope="module")
@@ -35,17 +37,22 @@ def planned_clamp() -> PlannedContact:
 
 
 class StrikingContext(SimpleNamespace):
-    """The part of a ClimbContext an approach reads. The sensed clamp follows its position
-    target, offset by ``across_m`` (an arm that cannot come closer sideways), until it strikes
-    something STRIKE_M before its goal: it stops there and feels a 30 N push back along the
-    approach."""
+    """The part of a ClimbContext an approach reads. The sensed clamp starts at ``start`` and
+    follows its position target along the straight approach, offset by ``lag_m`` (an arm
+    that cannot come closer sideways), until ``strike_m`` [m] from its goal along the path:
+    there it strikes something and stops, and feels a 30 N push back along the approach."""
 
-    def __init__(self, robot, across_m: np.ndarray) -> None:
-        tasks = (FramePositionTask(robot, "r_gripper", START, weight=1000.0, stiffness=30.0),
+    def __init__(self, robot, start, lag_m, strike_m) -> None:
+        self.start = np.asarray(start, dtype=float)
+        path = GOAL - self.start
+        self.length = float(np.linalg.norm(path))
+        self.direction = path / self.length
+        tasks = (FramePositionTask(robot, "r_gripper", self.start, weight=1000.0,
+                                   stiffness=30.0),
                  FrameOrientationTask(robot, "r_gripper", np.eye(3), weight=5.0,
                                       stiffness=30.0))
         super().__init__(limb_tasks={"right_hand": tasks}, controller=SimpleNamespace(dt=DT),
-                         exempt=[], across=np.asarray(across_m, dtype=float))
+                         exempt=[], lag=np.asarray(lag_m, dtype=float), stop=self.length - strike_m)
 
     def limb_task(self, limb, frame):
         return self.limb_tasks[limb]
@@ -56,20 +63,21 @@ class StrikingContext(SimpleNamespace):
     def model_target(self, limb, frame, world_point, sensed):
         return np.asarray(world_point, dtype=float)
 
-    def _along(self) -> float:
-        """How far [m] the clamp has come along the approach (up), stopped at the strike."""
-        return min(self.limb_tasks["right_hand"][0].target[2] - START[2], 0.10 - STRIKE_M)
+    def _travelled(self) -> float:
+        target = self.limb_tasks["right_hand"][0].target
+        return min(float((target - self.start) @ self.direction), self.stop)
 
     def sensed_frame_position(self, frame, sensed):
-        return START + np.array([0.0, 0.0, self._along()]) + self.across
+        return self.start + self._travelled() * self.direction + self.lag
 
     def external_force(self, limb, sensed):
-        struck = self._along() >= 0.10 - STRIKE_M - 1e-9
-        return np.array([0.0, 0.0, -30.0]) if struck else np.zeros(3)
+        struck = self._travelled() >= self.stop - 1e-9
+        return -30.0 * self.direction if struck else np.zeros(3)
 
 
-def run_approach(robot, across_m) -> tuple[Approach, float]:
-    context = StrikingContext(robot, across_m)
+def run_approach(robot, start=MOUTH_AXIS_START, lag_m=(0.0, 0.0, 0.0), strike_m=0.02
+                 ) -> tuple[Approach, float]:
+    context = StrikingContext(robot, start, lag_m, strike_m)
     approach = Approach("right_hand", planned_clamp())
     approach.start(context, {})
     for tick in range(1, 20_000):
@@ -79,15 +87,30 @@ def run_approach(robot, across_m) -> tuple[Approach, float]:
 
 
 def test_the_palm_on_the_bar_at_the_mouth_confirms_the_approach(robot):
-    approach, ended_s = run_approach(robot, (0.005, 0.0, 0.0))
+    approach, ended_s = run_approach(robot, lag_m=(0.005, 0.0, 0.0))
     assert approach.output() == DONE
     # At 0.05 m/s the clamp strikes after 1.6 s; the push holds 0.05 s before it counts.
     assert ended_s == pytest.approx(1.6 + 0.05, abs=0.05)
 
 
-def test_a_wall_striking_the_bar_outside_the_mouth_does_not(robot):
-    across = 0.058  # [m] where the wall struck the rung in LadderClimb-v0
-    assert across > HAND_MOUTH_HALF_WIDTH_M
-    approach, ended_s = run_approach(robot, (across, 0.0, 0.0))
+def test_a_wall_striking_the_bar_beside_the_path_does_not(robot):
+    """The clamp lags 58 mm sideways of a path along the mouth's axis."""
+    assert 0.058 > HAND_MOUTH_HALF_WIDTH_M
+    approach, ended_s = run_approach(robot, lag_m=(0.058, 0.0, 0.0))
     assert approach.output().startswith("clamp_blocked: right_hand")
     assert ended_s > 3.0  # the path, its overshoot and the insert timeout: not the strike
+
+
+def test_a_wall_striking_the_bar_on_an_aslant_path_does_not(robot, monkeypatch):
+    """The approach starts 45 mm off the mouth's axis and the clamp follows its straight path
+    exactly; it strikes the bar 58 mm across the mouth and 41 mm short of the cavity. Across
+    the approach's own direction it is on its path, so only the cavity's width tells."""
+    struck_at = np.array([0.058, 0.0, -0.041])  # [m] from the goal
+    start = GOAL + struck_at * (0.10 / 0.041)  # the same line, 0.10 m below the goal
+    strike_m = float(np.linalg.norm(struck_at))
+    approach, _ = run_approach(robot, start=start, strike_m=strike_m)
+    assert approach.output().startswith("clamp_blocked: right_hand")
+    # Without the mouth check the push would have confirmed it: the false grasp.
+    monkeypatch.setattr(climbing_states, "HAND_MOUTH_HALF_WIDTH_M", np.inf)
+    approach, ended_s = run_approach(robot, start=start, strike_m=strike_m)
+    assert approach.output() == DONE and ended_s < 3.0
