@@ -871,15 +871,24 @@ class Approach(TimedState):
             frame = self.target.frame
             self.position.set_target(context.model_target(self.limb, frame,
                                                           path_point + self.side_shift, sensed))
+            here = context.sensed_frame_position(frame, sensed)
             goal = self.target.placement_world[:3, 3] + self.side_shift
-            to_goal = goal - context.sensed_frame_position(frame, sensed)
-            error = float(np.linalg.norm(to_goal))
-            across = float(to_goal @ self.target.placement_world[:3, 0])  # the cavity's width
+            error = float(np.linalg.norm(goal - here))
+            # Across the mouth from the bar's planned place (the side shift moves the goal, not
+            # the bar), along the cavity's width.
+            placement = self.target.placement_world
+            across = float((placement[:3, 3] - here) @ placement[:3, 0])
+            pushed = axial >= self.threshold
             at_mouth = abs(across) <= HAND_MOUTH_HALF_WIDTH_M
-            pressed = axial >= self.threshold and at_mouth
-            self.touch_s = self.touch_s + context.controller.dt if pressed else 0.0
+            self.touch_s = self.touch_s + context.controller.dt if pushed else 0.0
             if self.touch_s >= HAND_PALM_TOUCH_S:
-                return True  # the palm on the bar
+                if at_mouth:
+                    return True  # the palm on the bar
+                # A wall or the lip on the bar: pushing on would load the arms that hold the
+                # robot (a shoulder servo switched off); back off and approach again.
+                self._output = (f"clamp_blocked: {self.limb} struck its bar "
+                                f"{abs(across) * 1e3:.0f} mm across the mouth")
+                return True
             if travelled >= self.length and error < HAND_REACH_M:
                 return True
             if self.elapsed_s >= (self.length + self.overshoot) / self.speed + HAND_INSERT_TIMEOUT_S:

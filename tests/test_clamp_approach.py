@@ -97,8 +97,10 @@ def test_a_wall_striking_the_bar_beside_the_path_does_not(robot):
     """The clamp lags 58 mm sideways of a path along the mouth's axis."""
     assert 0.058 > HAND_MOUTH_HALF_WIDTH_M
     approach, ended_s = run_approach(robot, lag_m=(0.058, 0.0, 0.0))
-    assert approach.output().startswith("clamp_blocked: right_hand")
-    assert ended_s > 3.0  # the path, its overshoot and the insert timeout: not the strike
+    assert approach.output() == "clamp_blocked: right_hand struck its bar 58 mm across the mouth"
+    # It stops on the strike (the plan execution then backs off and approaches again) rather
+    # than pushing on until its timeout (the path, its overshoot and 2 s more: over 3.6 s).
+    assert ended_s < 2.5
 
 
 def test_a_wall_striking_the_bar_on_an_aslant_path_does_not(robot, monkeypatch):
@@ -109,7 +111,7 @@ def test_a_wall_striking_the_bar_on_an_aslant_path_does_not(robot, monkeypatch):
     start = GOAL + struck_at * (0.10 / 0.041)  # the same line, 0.10 m below the goal
     strike_m = float(np.linalg.norm(struck_at))
     approach, _ = run_approach(robot, start=start, strike_m=strike_m)
-    assert approach.output().startswith("clamp_blocked: right_hand")
+    assert approach.output() == "clamp_blocked: right_hand struck its bar 58 mm across the mouth"
     # Without the mouth check the push would have confirmed it: the false grasp.
     monkeypatch.setattr(climbing_states, "HAND_MOUTH_HALF_WIDTH_M", np.inf)
     approach, ended_s = run_approach(robot, start=start, strike_m=strike_m)
