@@ -871,18 +871,16 @@ class Approach(TimedState):
             frame = self.target.frame
             self.position.set_target(context.model_target(self.limb, frame,
                                                           path_point + self.side_shift, sensed))
-            here = context.sensed_frame_position(frame, sensed)
-            goal = self.target.placement_world[:3, 3] + self.side_shift
-            error = float(np.linalg.norm(goal - here))
-            # Across the mouth from the bar's planned place (the side shift moves the goal, not
-            # the bar), along the cavity's width.
             placement = self.target.placement_world
-            across = float((placement[:3, 3] - here) @ placement[:3, 0])
+            here = context.sensed_frame_position(frame, sensed)
+            error = float(np.linalg.norm(placement[:3, 3] + self.side_shift - here))
             pushed = axial >= self.threshold
-            at_mouth = abs(across) <= HAND_MOUTH_HALF_WIDTH_M
             self.touch_s = self.touch_s + context.controller.dt if pushed else 0.0
             if self.touch_s >= HAND_PALM_TOUCH_S:
-                if at_mouth:
+                # Across the mouth from the bar's planned place (the side shift moves the goal,
+                # not the bar), along the cavity's width.
+                across = float((placement[:3, 3] - here) @ placement[:3, 0])
+                if abs(across) <= HAND_MOUTH_HALF_WIDTH_M:
                     return True  # the palm on the bar
                 # A wall or the lip on the bar: pushing on would load the arms that hold the
                 # robot (a shoulder servo switched off); back off and approach again.
