@@ -124,16 +124,15 @@ class RobotModel:
         frames' classical accelerations at zero joint acceleration (the J̇ v terms)."""
         model, data = self.model, self.data
         self.q, self.v = q, v
-        pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
-        pin.computeJointJacobians(model, data, q)
+        # One pass: kinematics at zero qdd (so data.a holds the drifts), joint Jacobians, the
+        # mass matrix (upper triangle), nonlinear effects, CoM and its Jacobian; half the time
+        # of the separate algorithms. The CoM's drift then reads the kinematics already there.
+        pin.computeAllTerms(model, data, q, v)
         pin.updateFramePlacements(model, data)
-        pin.crba(model, data, q)
+        pin.centerOfMass(model, data, pin.KinematicLevel.ACCELERATION, False)
         if self._lower_triangle is None:
             self._lower_triangle = np.tril_indices(model.nv, -1)
         data.M[self._lower_triangle] = data.M.T[self._lower_triangle]
-        pin.nonLinearEffects(model, data, q, v)
-        pin.centerOfMass(model, data, q, v, np.zeros(model.nv))
-        pin.jacobianCenterOfMass(model, data, q, False)
 
     def update_kinematics(self, q: np.ndarray) -> None:
         """Placements and the CoM only, for (q, 0): what task errors read."""

@@ -23,6 +23,7 @@ from expert.constraints import (
     DynamicsConstraint,
     JointLimitConstraint,
     LinearRows,
+    VariableBounds,
 )
 from expert.contacts import sole_on_plane
 from expert.controller import FALLBACK_DAMPING, Controller
@@ -182,16 +183,16 @@ class ContradictoryEquality(Constraint):
 
 
 class InvertedJointLimits(Constraint):
-    """The joint-limit rows, one asking lower > upper (10 <= row <= -10): no solution."""
+    """The joint-limit bounds, one asking lower > upper (10 <= qdd_i <= -10): no solution."""
 
     def __init__(self) -> None:
         self.inner = JointLimitConstraint()
 
-    def compute_rows(self, context) -> LinearRows:
-        A, lower, upper = self.inner.compute_rows(context)
+    def compute_rows(self, context) -> VariableBounds:
+        index, lower, upper = self.inner.compute_rows(context)
         lower, upper = lower.copy(), upper.copy()
         lower[0], upper[0] = 10.0, -10.0
-        return LinearRows(A, lower, upper)
+        return VariableBounds(index, lower, upper)
 
 
 def moving_controller(env, observation, ticks: int = 40) -> Controller:

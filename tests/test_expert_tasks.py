@@ -403,13 +403,13 @@ def test_joint_limit_constraint_bounds(robot):
     q[index_q] = model.upperPositionLimit[index_q] - 0.05
     v[index_v] = 0.3
     robot.update(q, v)
-    rows = constraint.compute_rows(QPContext(robot, [], DT))
-    row = list(robot.body_joint_v).index(index_v)
-    assert rows.A[row, index_v] == 1.0 and np.count_nonzero(rows.A[row]) == 1
+    bounds = constraint.compute_rows(QPContext(robot, [], DT))
+    assert list(bounds.index) == list(robot.body_joint_v)  # one bound per body joint's qdd
+    row = list(bounds.index).index(index_v)
     damper = 0.5 * (0.05 - 0.01) / (0.1 - 0.01)
-    assert rows.upper[row] == pytest.approx((damper - 0.3) / DT)
-    assert rows.lower[row] == pytest.approx((-model.velocityLimit[index_v] - 0.3) / DT)
-    assert np.all(rows.lower <= rows.upper)
+    assert bounds.upper[row] == pytest.approx((damper - 0.3) / DT)
+    assert bounds.lower[row] == pytest.approx((-model.velocityLimit[index_v] - 0.3) / DT)
+    assert np.all(bounds.lower <= bounds.upper)
 
 
 # -- friction cones and objectives ------------------------------------------------------------

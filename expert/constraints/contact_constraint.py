@@ -24,20 +24,23 @@ class ContactConstraint(Constraint):
 
     def compute_rows(self, context) -> LinearRows:
         robot = context.robot
-        rows, rhs = [], []
-        for contact in context.contacts:
+        model, data, nv = robot.model, robot.data, robot.nv
+        selections = [contact.selection() for contact in context.contacts]
+        A = np.zeros((sum(s.shape[0] for s in selections), context.n_x))
+        b = np.empty(A.shape[0])
+        start = 0
+        for contact, selection in zip(context.contacts, selections):
             frame = robot.frame_id(contact.frame)
             jacobian = context.frame_jacobian_local(contact.frame)
-            drift = pin.getFrameClassicalAcceleration(robot.model, robot.data, frame,
-                                                      pin.LOCAL).vector
-            velocity = pin.getFrameVelocity(robot.model, robot.data, frame, pin.LOCAL).vector
-            selection = contact.selection()
-            rows.append(selection @ jacobian)
-            rhs.append(selection @ (-drift - self.velocity_correction * velocity / context.dt))
-        if not rows:
-            empty = np.zeros((0, context.n_x))
-            return LinearRows(empty, np.zeros(0), np.zeros(0))
-        A = np.zeros((sum(r.shape[0] for r in rows), context.n_x))
-        A[:, :robot.nv] = np.vstack(rows)
-        b = np.concatenate(rhs)
+            drift = pin.getFrameClassicalAcceleration(model, data, frame, pin.LOCAL).vector
+            velocity = pin.getFrameVelocity(model, data, frame, pin.LOCAL).vector
+            rhs = -drift - (self.velocity_correction / context.dt) * velocity
+            stop = start + selection.shape[0]
+            if stop - start == 6:  # every axis held: S is the identity
+                A[start:stop, :nv] = jacobian
+                b[start:stop] = rhs
+            else:
+                A[start:stop, :nv] = selection @ jacobian
+                b[start:stop] = selection @ rhs
+            start = stop
         return LinearRows(A, b, b.copy())

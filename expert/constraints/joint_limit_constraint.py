@@ -6,14 +6,14 @@ For each actuated joint, over one control period T:
 
 where d_low = q - q_min and d_up = q_max - q are the distances to the limits, d_i the distance
 at which the damper starts to act and d_s the security distance never entered; the damper
-terms apply only within d_i of a limit. The rows bound qdd directly (the QP's box).
+terms apply only within d_i of a limit. They bound qdd directly (the QP's box).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from expert.constraints.constraint import Constraint, LinearRows
+from expert.constraints.constraint import Constraint, VariableBounds
 
 
 class JointLimitConstraint(Constraint):
@@ -44,12 +44,10 @@ class JointLimitConstraint(Constraint):
                                     scale * ((q_max - q)[near_up] - self.security))
         return lower, upper
 
-    def compute_rows(self, context) -> LinearRows:
+    def compute_rows(self, context) -> VariableBounds:
         robot = context.robot
         lower_v, upper_v = self.velocity_bounds(robot)
         v = robot.v[robot.body_joint_v]
-        A = np.zeros((robot.body_joint_v.size, context.n_x))
-        A[np.arange(robot.body_joint_v.size), robot.body_joint_v] = 1.0
         lower = (lower_v - v) / context.dt
         upper = (upper_v - v) / context.dt
-        return LinearRows(A, np.minimum(lower, upper), upper)
+        return VariableBounds(robot.body_joint_v, np.minimum(lower, upper), upper)

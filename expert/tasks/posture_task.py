@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from expert.robot_model import RobotModel
-from expert.tasks.task import Task
+from expert.tasks.task import Objective, Task
 from models.errors import ControllerError
 
 
@@ -24,6 +24,7 @@ class PostureTask(Task):
         selection = np.zeros((robot.body_joint_v.size, robot.nv))
         selection[np.arange(robot.body_joint_v.size), robot.body_joint_v] = 1.0
         self._jacobian = selection  # (28, nv)
+        self._normal_matrix = selection.T @ selection  # J^T J
 
     def set_target(self, target_q: np.ndarray) -> None:
         target_q = np.asarray(target_q, dtype=float)
@@ -40,6 +41,14 @@ class PostureTask(Task):
 
     def compute_drift(self, robot: RobotModel) -> np.ndarray:
         return np.zeros(self._jacobian.shape[0])
+
+    def compute_qp_objective(self, robot: RobotModel, v: np.ndarray) -> Objective:
+        # J selects the body joints: J^T J is a constant diagonal and J^T r scatters r (the
+        # generic products cost as much as the rest of this task).
+        acceleration = self.desired_acceleration(robot, self._jacobian, v)
+        c = np.zeros(robot.nv)
+        c[robot.body_joint_v] = -self.weight * acceleration
+        return Objective(self.weight * self._normal_matrix, c)
 
     def _q_joints(self, robot: RobotModel) -> np.ndarray:
         return robot.q[robot.body_joint_q]

@@ -68,5 +68,5 @@ class Task(abc.ABC):
     def compute_qp_objective(self, robot: RobotModel, v: np.ndarray) -> Objective:
         jacobian = self.compute_jacobian(robot)  # (n, nv)
         residual = self.compute_drift(robot) - self.desired_acceleration(robot, jacobian, v)
-        return Objective(self.weight * jacobian.T @ jacobian,
-                         self.weight * jacobian.T @ residual)
+        weighted = self.weight * jacobian.T
+        return Objective(weighted @ jacobian, weighted @ residual)
