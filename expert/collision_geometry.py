@@ -179,6 +179,9 @@ class CollisionGeometry:
         # Column of each ladder shape in distance_lower_bounds (rows: robot_geometry_index).
         self.ladder_index = {name: j for j, name in enumerate(self.ladder_shapes)}
         self._point = coal.Sphere(0.0)
+        # Reused by every query (their creation cost more than the queries themselves).
+        self._point_transform = coal.Transform3s(np.eye(3), np.zeros(3))
+        self._result = coal.DistanceResult()
         # Per reduced-model joint, a world translation [m] of its geoms: where the real
         # robot's are, off the model's (set_sensed_shift).
         self._sensed_shifts: dict[int, np.ndarray] = {}
@@ -195,18 +198,21 @@ class CollisionGeometry:
         objects = self.geometry_model.geometryObjects
         if indices is None:
             self._robot_entries = {}
-            # Broad phase: a bounding sphere per robot geom (centre in its joint's frame), a
-            # bounding capsule (segment and radius, world) per ladder shape.
-            self._local_spheres = [_bounding_sphere(obj.geometry) for obj in objects]
-            self._sphere_joints = [int(obj.parentJoint) for obj in objects]
-            self._sphere_centres = np.zeros((len(objects), 3))
-            self._sphere_radii = np.array([radius for _, radius in self._local_spheres])
+            # Broad phase: a bounding capsule per robot geom (its segment's ends in its
+            # joint's frame) and per ladder shape (world).
+            self._local_capsules = [_bounding_capsule_local(obj.geometry) for obj in objects]
+            joints = [int(obj.parentJoint) for obj in objects]
+            self._bounded_joints = sorted(set(joints))  # each placed once per call
+            self._capsule_joint_slot = np.array([self._bounded_joints.index(j) for j in joints])
+            self._capsule_ends = np.zeros((len(objects), 2, 3))  # joint frame
+            self._capsule_radii = np.array([radius for *_, radius in self._local_capsules])
             indices = range(len(objects))
         for index in indices:
             obj = objects[index]
             self._robot_entries[obj.name] = (obj.geometry, obj.parentJoint,
                                              obj.placement.copy())
-            self._sphere_centres[index] = obj.placement.act(self._local_spheres[index][0])
+            start, end, _ = self._local_capsules[index]
+            self._capsule_ends[index] = (obj.placement.act(start), obj.placement.act(end))
 
     def set_jaw_angles(self, angles) -> None:
         """Places the jaw geoms (``r_clamp_jaw``, ``l_clamp_jaw``) at the jaw angles [rad],
@@ -253,21 +259,19 @@ class CollisionGeometry:
     # -- broad phase --------------------------------------------------------------------------
     def distance_lower_bounds(self, data: pin.Data) -> np.ndarray:
         """(n_robot, n_ladder) lower bounds [m] of the distance between each robot geom
-        (``robot_geometry_index``) and each ladder shape (``ladder_index``), from bounding
-        spheres and capsules: a pair whose bound exceeds a threshold is that far apart at
-        least, without a coal query."""
+        (``robot_geometry_index``) and each ladder shape (``ladder_index``): the distances
+        between their bounding capsules (a pair whose bound exceeds a threshold is that far
+        apart at least, without a coal query)."""
         if not self.ladder_shapes:
-            return np.zeros((len(self._sphere_radii), 0))
-        centres = np.array([self._joint_placement(data, joint).act(centre) for joint, centre
-                            in zip(self._sphere_joints, self._sphere_centres)])
-        starts, ends, radii = self._ladder_capsules
-        segment = ends - starts  # (m, 3)
-        offsets = centres[:, None, :] - starts[None, :, :]  # (n, m, 3)
-        length2 = np.maximum(np.sum(segment * segment, axis=1), 1e-12)
-        t = np.clip(np.einsum("nmk,mk->nm", offsets, segment) / length2, 0.0, 1.0)
-        closest = starts[None] + t[..., None] * segment[None]
-        gaps = np.linalg.norm(centres[:, None, :] - closest, axis=2)
-        return gaps - self._sphere_radii[:, None] - radii[None, :]
+            return np.zeros((len(self._capsule_radii), 0))
+        placements = [self._joint_placement(data, joint) for joint in self._bounded_joints]
+        rotations = np.array([p.rotation for p in placements])[self._capsule_joint_slot]
+        translations = np.array([p.translation for p in placements])[self._capsule_joint_slot]
+        ends = (np.einsum("gij,gej->gei", rotations, self._capsule_ends)
+                + translations[:, None, :])
+        starts, stops, radii = self._ladder_capsules
+        gaps = _segment_distances(ends[:, 0], ends[:, 1], starts, stops)
+        return gaps - self._capsule_radii[:, None] - radii[None, :]
 
     # -- names --------------------------------------------------------------------------------
     @property
@@ -324,39 +328,43 @@ class CollisionGeometry:
         self.check_name(first, robot_only=True)
         shape1, tf1 = self._shape_and_transform(data, first)
         shape2, tf2 = self._shape_and_transform(data, second)
-        result = coal.DistanceResult()
+        result = self._result
+        result.clear()
         # coal's normal points from its first object to its second: pass the obstacle first.
         distance = coal.distance(shape2, tf2, shape1, tf1, self._request, result)
-        other, point = result.getNearestPoint1(), result.getNearestPoint2()
-        normal = np.array(result.normal, dtype=float)
-        norm = np.linalg.norm(normal)
-        if norm > 0.0:
-            normal /= norm
-        return PairDistance(float(distance), np.array(point), np.array(other), normal)
+        return PairDistance(float(distance), result.getNearestPoint2(),
+                            result.getNearestPoint1(), _unit(result.normal))
 
     def point_distance(self, point: np.ndarray, second: str, data: pin.Data) -> PairDistance:
         """Signed distance from the world point ``point`` to geom ``second``."""
         shape2, tf2 = self._shape_and_transform(data, second)
-        result = coal.DistanceResult()
-        distance = coal.distance(shape2, tf2, self._point, coal.Transform3s(np.eye(3), point),
+        result = self._result
+        result.clear()
+        self._point_transform.setTranslation(point)
+        distance = coal.distance(shape2, tf2, self._point, self._point_transform,
                                  self._request, result)
-        normal = np.array(result.normal, dtype=float)
-        norm = np.linalg.norm(normal)
-        if norm > 0.0:
-            normal /= norm
         return PairDistance(float(distance), np.array(point, dtype=float),
-                            np.array(result.getNearestPoint1()), normal)
+                            result.getNearestPoint1(), _unit(result.normal))
 
     def extreme_witnesses(self, data: pin.Data, first: str, second: str, closest: PairDistance,
                           tilt_rad: float = 0.1, below: float = np.inf) -> list[PairDistance]:
         """Distances from robot points to geom ``second`` at the ends of a near-degenerate
         contact: where a box face or edge, or a capsule, lies (nearly) parallel to the other
         shape, the closest points form a segment or a polygon and coal returns one of them,
-        which jumps from end to end between configurations. Tilting geom ``first`` by
-        ``tilt_rad`` about its closest point, around two tangent axes both ways, moves coal's
-        witness to the extreme points of that set; each, taken back onto the untilted geom,
-        is a point of ``first`` whose distance to ``second`` (>= the pair's) is returned if
-        below ``below`` [m] and not within 1 mm of ``closest.point``."""
+        which jumps from end to end between configurations. Those points of ``first``
+        (:meth:`extreme_points_local`), each at its distance to ``second`` (>= the pair's),
+        if below ``below`` [m] and not within 1 mm of ``closest.point``
+        (:meth:`witnesses_at`)."""
+        local = self.extreme_points_local(data, first, second, closest, tilt_rad)
+        return self.witnesses_at(data, first, second, local, closest, below)
+
+    def extreme_points_local(self, data: pin.Data, first: str, second: str,
+                             closest: PairDistance, tilt_rad: float = 0.1) -> list[np.ndarray]:
+        """The points of robot geom ``first``, in its own frame, at the ends of its
+        near-degenerate contact with ``second``: tilting ``first`` by ``tilt_rad`` about its
+        closest point, around two tangent axes both ways, moves coal's witness to the extreme
+        points of the set of closest points; each is taken back onto the untilted geom.
+        Duplicates (within 1 mm of the closest point or of another) are dropped."""
         self.check_name(first, robot_only=True)
         obj = self.geometry_model.geometryObjects[self.robot_geometry_index[first]]
         placement = self._joint_placement(data, obj.parentJoint) * obj.placement
@@ -370,7 +378,7 @@ class CollisionGeometry:
         t2 = np.array([n[1] * t1[2] - n[2] * t1[1], n[2] * t1[0] - n[0] * t1[2],
                        n[0] * t1[1] - n[1] * t1[0]])
         found = [pivot]
-        results = []
+        points_local = []
         for axis in (t1, -t1, t2, -t2):
             tilt = _rotation(axis, tilt_rad)  # about the closest point
             tilted_rotation = tilt @ rotation
@@ -384,6 +392,26 @@ class CollisionGeometry:
             if any(((point - p) @ (point - p)) < DUPLICATE_WITNESS_M ** 2 for p in found):
                 continue
             found.append(point)
+            points_local.append(local)
+        return points_local
+
+    def witnesses_at(self, data: pin.Data, first: str, second: str,
+                     points_local: list[np.ndarray], closest: PairDistance,
+                     below: float = np.inf) -> list[PairDistance]:
+        """The distances to geom ``second`` of the points ``points_local`` of robot geom
+        ``first`` (in its frame), at ``data``'s placements: those below ``below`` [m] and not
+        within 1 mm of ``closest.point``."""
+        if not points_local:
+            return []
+        obj = self.geometry_model.geometryObjects[self.robot_geometry_index[first]]
+        placement = self._joint_placement(data, obj.parentJoint) * obj.placement
+        rotation, translation = placement.rotation, placement.translation
+        results = []
+        for local in points_local:
+            point = rotation @ local + translation
+            offset = point - closest.point
+            if offset @ offset < DUPLICATE_WITNESS_M ** 2:
+                continue
             witness = self.point_distance(point, second, data)
             if witness.distance < below:
                 results.append(witness)
@@ -398,20 +426,62 @@ def _local_box(shape: coal.ShapeBase) -> tuple[np.ndarray, np.ndarray]:
     return 0.5 * (low + high), 0.5 * (high - low)
 
 
-def _bounding_sphere(shape: coal.ShapeBase) -> tuple[np.ndarray, float]:
-    """(centre in the shape's frame, radius) of a sphere around the shape."""
+def _bounding_capsule_local(shape: coal.ShapeBase) -> tuple[np.ndarray, np.ndarray, float]:
+    """(start, end, radius), the shape's frame: a capsule around the shape (itself for a
+    capsule or a sphere; along its longest axis for a box or another shape)."""
+    if isinstance(shape, coal.Capsule):
+        along = np.array([0.0, 0.0, shape.halfLength])
+        return -along, along, float(shape.radius)
+    if isinstance(shape, coal.Sphere):
+        return np.zeros(3), np.zeros(3), float(shape.radius)
     centre, half = _local_box(shape)
-    return centre, float(np.linalg.norm(half))
-
-
-def _bounding_capsule(shape: LadderShape) -> tuple[np.ndarray, np.ndarray, float]:
-    """(start, end, radius), world: a capsule around the shape, along its longest axis."""
-    centre, half = _local_box(shape.shape)
     axis = int(np.argmax(half))
     along = np.zeros(3)
     along[axis] = half[axis]
-    radius = float(np.linalg.norm(np.delete(half, axis)))
-    return (shape.placement.act(centre - along), shape.placement.act(centre + along), radius)
+    return centre - along, centre + along, float(np.linalg.norm(np.delete(half, axis)))
+
+
+def _segment_distances(p1: np.ndarray, q1: np.ndarray, p2: np.ndarray, q2: np.ndarray
+                       ) -> np.ndarray:
+    """(n, m) distances [m] between the segments [p1_i, q1_i] (n, 3) and [p2_j, q2_j]
+    (m, 3): the closest points' parameters clamped to the segments (Ericson, Real-Time
+    Collision Detection, 5.1.9), for all pairs at once; a segment may be a point."""
+    tiny = 1e-12
+    d1, d2 = q1 - p1, q2 - p2  # (n, 3), (m, 3)
+    # Every product over the pairs as a matrix product (r = p1_i - p2_j is never formed).
+    a = np.sum(d1 * d1, axis=1)[:, None]  # (n, 1)
+    e = np.sum(d2 * d2, axis=1)[None, :]  # (1, m)
+    b = d1 @ d2.T  # (n, m): d1 . d2
+    c = np.sum(d1 * p1, axis=1)[:, None] - d1 @ p2.T  # d1 . r
+    f = p1 @ d2.T - np.sum(d2 * p2, axis=1)[None, :]  # d2 . r
+    rr = (np.sum(p1 * p1, axis=1)[:, None] + np.sum(p2 * p2, axis=1)[None, :]
+          - 2.0 * (p1 @ p2.T))  # r . r
+    a_safe, e_safe = np.maximum(a, tiny), np.maximum(e, tiny)
+    denominator = a * e - b * b  # >= 0; 0 for parallel segments (any s is then closest)
+    s = np.where(denominator > tiny,
+                 np.clip((b * f - c * e) / np.maximum(denominator, tiny), 0.0, 1.0), 0.0)
+    t = (b * s + f) / e_safe
+    # t off the second segment: clamp it and take the first segment's closest s again.
+    s = np.where(t < 0.0, np.clip(-c / a_safe, 0.0, 1.0),
+                 np.where(t > 1.0, np.clip((b - c) / a_safe, 0.0, 1.0), s))
+    s = np.where(a > tiny, s, 0.0)
+    t = np.where(e > tiny, np.clip(t, 0.0, 1.0), 0.0)
+    # |r + s d1 - t d2|^2, expanded.
+    squared = rr + s * s * a + t * t * e + 2.0 * (s * c - t * f - s * t * b)
+    return np.sqrt(np.maximum(squared, 0.0))
+
+
+def _bounding_capsule(shape: LadderShape) -> tuple[np.ndarray, np.ndarray, float]:
+    """(start, end, radius), world: a capsule around the ladder shape."""
+    start, end, radius = _bounding_capsule_local(shape.shape)
+    return shape.placement.act(start), shape.placement.act(end), radius
+
+
+def _unit(vector) -> np.ndarray:
+    """The vector (a coal normal) as a unit numpy vector; a zero one stays zero."""
+    vector = np.array(vector, dtype=float)
+    norm = math.sqrt(vector @ vector)
+    return vector / norm if norm > 0.0 else vector
 
 
 def _rotation(axis: np.ndarray, angle: float) -> np.ndarray:

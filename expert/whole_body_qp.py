@@ -201,11 +201,12 @@ class WholeBodyQP:
                               np.zeros(nv - 6), 0)
         dims = (n_x, A.shape[0], C.shape[0])
         if dims != self._dims:
-            # The primal LDLT factors an n_x square matrix, not the KKT system with the rows:
-            # about 20 % faster here, where the rows are few beside the variables.
+            # proxsuite's primal-dual LDLT (its default here). The primal LDLT is 20 % faster
+            # standing, but on the ladder it ran into hundreds of iterations, and once out of
+            # them (tests/test_expert_limb_transfer.py's hand change: 1 failed tick).
             self._solver = proxsuite.proxqp.dense.QP(
                 n_x, A.shape[0], C.shape[0], True,
-                dense_backend=proxsuite.proxqp.dense.DenseBackend.PrimalLDLT)
+                dense_backend=proxsuite.proxqp.dense.DenseBackend.PrimalDualLDLT)
             self._solver.settings.eps_abs = 1e-6
             self._solver.settings.max_iter = 200
             self._solver.settings.verbose = False

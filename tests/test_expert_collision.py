@@ -89,10 +89,19 @@ def test_distances_and_normals_match_mujoco(robot, ladder_name, profile):
         geometry.set_jaw_angles([qpos[model.jnt_qposadr[model.joint(n).id]]
                                  for n in GRIPPER_JOINTS])
         pairs = [(r, lad) for r in geometry.robot_names for lad in geometry.ladder_names]
+        bounds = geometry.distance_lower_bounds(robot.data)
         for first, second in pairs:
             reference = mujoco.mj_geomDistance(model, data, model.geom(first).id,
                                                model.geom(second).id, 10.0, fromto)
             ours = geometry.distance(robot.data, first, second)
+            # The broad phase's bound (bounding capsules) never exceeds the distance, and is
+            # the distance itself between two capsules (a shin and a round rung).
+            bound = bounds[geometry.robot_geometry_index[first], geometry.ladder_index[second]]
+            assert bound <= ours.distance + 1e-9, (first, second, bound, ours.distance)
+            capsules = (first.endswith(("shin", "thigh", "arm")) and second.startswith("rung")
+                        and profile == "round")
+            if capsules and ours.distance > 0.0:
+                assert bound == pytest.approx(ours.distance, abs=1e-6), (first, second)
             error = abs(reference - ours.distance)
             if reference < -PENETRATION_M and error >= TOLERANCE_M:
                 # Deep in a box, MuJoCo's box-capsule collider reports about the capsule's

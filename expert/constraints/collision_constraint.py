@@ -42,12 +42,9 @@ from models.errors import ControllerError
 from models.ladder_spec import LadderSpec
 
 INFINITY = 1e20  # the QP's (expert.whole_body_qp.INFINITY)
-
-
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """a x b for 3-vectors (numpy's cross costs ~10 us a call)."""
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
-                     a[0] * b[1] - a[1] * b[0]])
+# A pair's extreme points are found again after this many ticks (15 ms at 200 Hz; the limbs
+# move a few millimetres in that time).
+EXTREME_POINTS_REFRESH_TICKS = 3
 
 
 class CollisionConstraint(Constraint):
@@ -100,6 +97,9 @@ class CollisionConstraint(Constraint):
         # The pairs the last compute_rows measured (those the broad phase kept).
         self.distances: dict[tuple[str, str], PairDistance] = {}
         self._checked_model = None
+        self._tick = 0  # compute_rows calls
+        # pair -> (the tick they were found, the extreme points in the robot geom's frame)
+        self._extreme_points_found: dict[tuple[str, str], tuple[int, list[np.ndarray]]] = {}
 
     def pair_distances(self, robot) -> dict[tuple[str, str], PairDistance]:
         """Every pair's distance at the model's last update()."""
@@ -145,24 +145,52 @@ class CollisionConstraint(Constraint):
             jacobian = pin.getJointJacobian(robot.model, data, joint, pin.LOCAL_WORLD_ALIGNED)
             placement = data.oMi[joint]
             rotation = placement.rotation
-            # The joint origin's velocity and spatial acceleration, world axes.
-            terms = (jacobian[:3], jacobian[3:], placement.translation.copy(), rotation,
-                     rotation @ data.v[joint].linear, rotation @ data.v[joint].angular,
-                     rotation @ data.a[joint].linear, rotation @ data.a[joint].angular)
+            # The joint origin's velocity and spatial acceleration, world axes (as Python
+            # floats: the few products below cost less than numpy's calls on 3-vectors).
+            terms = (jacobian, placement.translation.copy(),
+                     (rotation @ data.v[joint].linear).tolist(),
+                     (rotation @ data.v[joint].angular).tolist(),
+                     (rotation @ data.a[joint].linear).tolist(),
+                     (rotation @ data.a[joint].angular).tolist())
             cache[joint] = terms
-        linear, angular, origin, _, velocity, omega, acceleration, alpha = terms
+        jacobian, origin, velocity, omega, acceleration, alpha = terms
         r = point - origin
         shift = self.geometry.shift_of(joint)
         if shift is not None:  # a witness on a geom placed where the real robot's is
             r = r - shift
-        # v_p = v_o + w x r;  n . (w x r) = (r x n) . w
-        row = n @ linear + _cross(r, n) @ angular
+        rx, ry, rz = r.tolist()
+        nx, ny, nz = n.tolist()
+        # v_p = v_o + w x r;  n . (w x r) = (r x n) . w: one product with the 6D Jacobian.
+        row = np.array([nx, ny, nz, ry * nz - rz * ny, rz * nx - rx * nz, rx * ny - ry * nx]
+                       ) @ jacobian
         # Classical acceleration: a_o + alpha x r + w x (v_o + w x r), a_o the spatial one.
-        point_velocity = velocity + _cross(omega, r)
-        drift = n @ (acceleration + _cross(alpha, r) + _cross(omega, point_velocity))
-        return row, float(drift)
+        wx, wy, wz = omega
+        px = velocity[0] + wy * rz - wz * ry
+        py = velocity[1] + wz * rx - wx * rz
+        pz = velocity[2] + wx * ry - wy * rx
+        ax, ay, az = alpha
+        drift = (nx * (acceleration[0] + ay * rz - az * ry + wy * pz - wz * py)
+                 + ny * (acceleration[1] + az * rx - ax * rz + wz * px - wx * pz)
+                 + nz * (acceleration[2] + ax * ry - ay * rx + wx * py - wy * px))
+        return row, drift
+
+    def _extreme_points(self, robot, first: str, second: str, closest: PairDistance
+                        ) -> list[np.ndarray]:
+        """The pair's extreme points (``CollisionGeometry.extreme_points_local``), found anew
+        every EXTREME_POINTS_REFRESH_TICKS calls: the four tilted coal queries cost more than
+        the rest of a pair's rows, and the points are points of the robot geom, so a row on
+        one found a few ticks ago still bounds a real point's distance (only the choice of
+        points ages)."""
+        pair = (first, second)
+        found = self._extreme_points_found.get(pair)
+        if found is None or self._tick - found[0] >= EXTREME_POINTS_REFRESH_TICKS:
+            found = (self._tick, self.geometry.extreme_points_local(
+                robot.data, first, second, closest, self.tilt_rad))
+            self._extreme_points_found[pair] = found
+        return found[1]
 
     def compute_rows(self, context) -> LinearRows:
+        self._tick += 1
         robot = context.robot
         if self._checked_model is not robot.model:
             check_same_structure(self.geometry.model, robot.model)
@@ -176,8 +204,10 @@ class CollisionConstraint(Constraint):
                 continue
             witnesses = [result]
             if self.tilt_rad > 0.0:
-                witnesses += self.geometry.extreme_witnesses(
-                    robot.data, first, second, result, self.tilt_rad, below=self.influence)
+                witnesses += self.geometry.witnesses_at(
+                    robot.data, first, second,
+                    self._extreme_points(robot, first, second, result), result,
+                    below=self.influence)
             for witness in witnesses:
                 row, drift = self.witness_terms(robot, first, second, witness, cache)
                 rows.append(dt * row)
