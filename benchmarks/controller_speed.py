@@ -1,6 +1,6 @@
 """Time of one whole-body control tick with 2, 3 and 4 contacts, beside one MuJoCo step.
 
-    python benchmarks/controller_speed.py [--ticks 2000]
+    python benchmarks/controller_speed.py [--ticks 2000] [--hand-change]
 
 A tick is what the controller does every 5 ms: model update (kinematics, Jacobians, mass matrix,
 nonlinear effects, CoM), task and constraint assembly, and the proxsuite solve (warm-started),
@@ -11,7 +11,8 @@ The robot stands in LadderClimb-v0 and the controller runs in closed loop on it.
 and 99th percentile [ms] of the tick, and of one ``mujoco.mj_step`` of the same scene (1 ms of
 physics; one control period is 5 of them), and their ratio. The seed paper reports about 1 ms
 for the whole tick with 3 or 4 contacts (LSSOL, i7 2.6 GHz); this project's goal is 0.5 ms
-with 4 contacts.
+with 4 contacts. ``--hand-change`` first times every tick of an on-ladder hand change (about 20
+collision pairs within 5 cm of the robot, the expert's climbing states; it plans first).
 """
 
 from __future__ import annotations
@@ -22,16 +23,21 @@ import time
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-import gymnasium as gym  # noqa: E402
-import mujoco  # noqa: E402
-import numpy as np  # noqa: E402
+import gymnasium as gym
+import mujoco
+import numpy as np
 
-import ladder_env  # noqa: E402,F401
-from expert.constraints import CollisionConstraint  # noqa: E402
-from expert.contacts import clamp_on_bar, sole_on_plane  # noqa: E402
-from expert.controller import Controller  # noqa: E402
-from expert.tasks import ComTask, FrameOrientationTask, PostureTask  # noqa: E402
-
+import ladder_env  # noqa: F401
+from expert.constraints import CollisionConstraint
+from expert.contacts import clamp_on_bar, sole_on_plane
+from expert.controller import Controller
+from expert.plan_execution import PlanExecution
+from expert.planner import plan_climb
+from expert.policy import expert_config
+from expert.tasks import ComTask, FrameOrientationTask, PostureTask
+from ladder_env.initial_posture import planned_qpos
+from models.hrp2 import GRIPPER_PRESETS
+from models.ladder_spec import ladder_preset
 
 # Collision pairs of a climbing stance: knees, shins and forearms against nearby rungs, the arms
 # against the stringers.
@@ -81,10 +87,48 @@ def mj_step_times(steps: int) -> np.ndarray:
     return times
 
 
+def hand_change_tick_times() -> tuple[np.ndarray, np.ndarray]:
+    """(tick times [s], collision rows per tick) of the on-ladder hand change: the right clamp
+    from rung 4 to rung 5 while the robot hangs from the left one, feet on rung 1 (the
+    iso14122 preset, the expert's plan; tests/test_expert_limb_transfer.py), from the planned
+    stance to the last state's end."""
+    plan = plan_climb(ladder_preset("iso14122"), jaw_stop_rad=GRIPPER_PRESETS["firm"].jaw_stop_rad,
+                      target_rung=2, settings=expert_config("LadderClimb-v0").planner)
+    start = next(i for i in range(1, len(plan.stances) - 1)
+                 if plan.stances[i - 1].stance.surface("right_hand") == "rung_4"
+                 and plan.stances[i + 1].stance.surface("right_hand") == "rung_5") - 1
+    env = gym.make("LadderClimb-v0", gripper="firm", ladder=plan.ladder,
+                   max_episode_steps=100_000)
+    env.reset(seed=0)
+    stance = plan.stances[start]
+    hands = {"right_hand": "right", "left_hand": "left"}
+    obs, _ = env.reset(seed=0, options={
+        "initial_qpos": planned_qpos(env.unwrapped.model, plan.joint_names, stance.q,
+                                     plan.jaw_stop_rad),
+        "shut_clamps": [hands[c.limb] for c in stance.contacts if c.limb in hands]})
+    execution = PlanExecution(plan, start, start + 2, obs)
+    times, rows = [], []
+    while not (execution.finished or execution.failure):
+        obs, _, terminated, _, _ = env.step(execution.act(obs))
+        times.append(execution.controller.diagnostics.tick_time_s)
+        rows.append(sum(1 for _ in execution.context.collision.distances))
+        if terminated:
+            break
+    env.close()
+    return np.array(times), np.array(rows)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--ticks", type=int, default=2000)
+    parser.add_argument("--hand-change", action="store_true",
+                        help="also time the ticks of an on-ladder hand change (plans first)")
     args = parser.parse_args()
+    if args.hand_change:
+        times, pairs = hand_change_tick_times()
+        print(f"on-ladder hand change: {times.size} ticks, median {1e3 * np.median(times):.3f} "
+              f"ms, p99 {1e3 * np.percentile(times, 99):.3f} ms; pairs past the broad phase "
+              f"median {np.median(pairs):.0f}")
     step = mj_step_times(args.ticks)
     step_median = np.median(step)
     print(f"{'contacts':<16}{'tick median [ms]':>18}{'tick p99 [ms]':>15}"

@@ -22,6 +22,11 @@ from expert.tasks import Task
 from models.errors import ControllerError
 
 INFINITY = 1e20
+# proxsuite's inner (semi-smooth Newton) iterations per outer one: its default, 1500, let a QP
+# with no solution run 285 000 iterations (8 s) before it gave up; a solvable one here needs a
+# few.
+MAX_INNER_ITERATIONS = 20
+PROXQP_SOLVED = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
 
 
 @dataclass
@@ -193,12 +198,25 @@ class WholeBodyQP:
         context = QPContext(robot, list(self.contacts.values()), self.dt)
         nv, n_x = robot.nv, context.n_x
         H, g = self._objective(context)
-        A, b, C, l, u, l_box, u_box = _stack_constraints(
-            [c.compute_rows(context) for c in self.constraints], nv, n_x)
+        results = self._solve(H, g, [c.compute_rows(context) for c in self.constraints], nv, n_x)
+        x = None if results is None else np.asarray(results.x)
+        if (results is None or results.info.status != PROXQP_SOLVED
+                or not np.isfinite(x).all()):
+            return QPSolution(QPStatus.FAILED, np.zeros(nv), np.zeros(n_x - nv),
+                              np.zeros(nv - 6), 0 if results is None else int(results.info.iter))
+        qdd, lam = x[:nv], x[nv:]
+        generalized = (robot.data.M @ qdd + robot.data.nle
+                       - context.contact_force_jacobian_transpose() @ lam)
+        return QPSolution(QPStatus.SOLVED, qdd, lam, generalized[6:], int(results.info.iter),
+                          context)
+
+    def _solve(self, H, g, terms: list, nv: int, n_x: int):
+        """proxsuite's results for the objective and the constraints' terms (None if a row
+        has lower > upper), warm-started from the last solve of the same dimensions."""
+        A, b, C, l, u, l_box, u_box = _stack_constraints(terms, nv, n_x)
         if (l > u).any() or (l_box > u_box).any():
             # proxsuite reports such rows as solved while breaking them: no solution exists.
-            return QPSolution(QPStatus.FAILED, np.zeros(nv), np.zeros(n_x - nv),
-                              np.zeros(nv - 6), 0)
+            return None
         dims = (n_x, A.shape[0], C.shape[0])
         if dims != self._dims:
             # proxsuite's primal-dual LDLT (its default here). The primal LDLT is 20 % faster
@@ -209,6 +227,7 @@ class WholeBodyQP:
                 dense_backend=proxsuite.proxqp.dense.DenseBackend.PrimalDualLDLT)
             self._solver.settings.eps_abs = 1e-6
             self._solver.settings.max_iter = 200
+            self._solver.settings.max_iter_in = MAX_INNER_ITERATIONS
             self._solver.settings.verbose = False
             self._solver.init(H, g, A, b, C, l, u, l_box, u_box)
             self._dims = dims
@@ -217,14 +236,4 @@ class WholeBodyQP:
                 proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT)
             self._solver.update(H, g, A, b, C, l, u, l_box, u_box)
         self._solver.solve()
-        results = self._solver.results
-        solved = results.info.status == proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
-        x = np.asarray(results.x)
-        if not solved or not np.isfinite(x).all():
-            return QPSolution(QPStatus.FAILED, np.zeros(nv), np.zeros(n_x - nv),
-                              np.zeros(nv - 6), int(results.info.iter))
-        qdd, lam = x[:nv], x[nv:]
-        generalized = (robot.data.M @ qdd + robot.data.nle
-                       - context.contact_force_jacobian_transpose() @ lam)
-        return QPSolution(QPStatus.SOLVED, qdd, lam, generalized[6:], int(results.info.iter),
-                          context)
+        return self._solver.results

@@ -273,12 +273,13 @@ def pull_hand_through_rung(with_constraint: bool, ticks: int = 400):
     center = ladder.rung_center(k)
     front = center + [-0.10, -0.15, 0.0]
     behind = center + [0.10, -0.15, 0.0]
-    # The simulated hand lags the model's by up to ~5 cm while it moves fast: a 2.5 cm security
-    # distance keeps the real clamp 4 mm off the rung (2 cm grazed it: 0.00 mm with MuJoCo's
-    # pyramidal cones, a 10 um touch with the elliptic ones), and the arm off the stringer.
+    # The simulated hand lags the model's by up to ~5 cm while it moves fast: a 3 cm security
+    # distance keeps the real clamp off the rung, and the arm off the stringer. (2.5 cm kept it
+    # 4 mm off while the dampers pushed a pair back out of its security distance; held there
+    # instead, the real clamp touched the rung, 37 um deep, at 2 ticks.)
     pairs = [(g, rung) for g in HAND_GEOMS]
     pairs += [(g, "right_stringer") for g in (*HAND_GEOMS, "r_upper_arm")]
-    constraint = CollisionConstraint(pairs, influence_m=0.07, security_m=0.025, damping=0.5,
+    constraint = CollisionConstraint(pairs, influence_m=0.07, security_m=0.03, damping=0.5,
                                      ladder=ladder)
     constraint.geometry.set_jaw_angles(controller.jaw_targets)
     if with_constraint:

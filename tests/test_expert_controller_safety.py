@@ -18,6 +18,7 @@ import pytest
 
 import ladder_env  # noqa: F401
 from expert.constraints import (
+    CollisionConstraint,
     Constraint,
     ContactConstraint,
     DynamicsConstraint,
@@ -340,3 +341,26 @@ def test_standing_ten_seconds_in_mujoco(env, observation):
     print(f"\nstanding 10 s: max CoM error {1e3 * com_errors.max():.2f} mm "
           f"(final {1e3 * com_errors[-1]:.2f} mm), max |tau|/limit {worst_torque:.3f}, "
           f"worst cone margin {worst_cone:.1f} N")
+
+
+# -- a collision pair inside its security distance, pinned by the contacts --------------------
+
+
+def test_pinned_pair_inside_its_security_distance_is_held_not_pushed_out(env, observation):
+    """The soles, both held by their contacts, 5 cm inside the security distance of a sole
+    pair: dampers that asked them apart would leave the QP no solution. Held from coming
+    closer instead, every tick solves and the soles stay where they are."""
+    controller, _ = standing_controller(observation)
+    robot = controller.robot
+    probe = CollisionConstraint([("r_sole", "l_sole")], influence_m=1.0, security_m=0.5)
+    apart_m = probe.pair_distances(robot)[("r_sole", "l_sole")].distance
+    controller.qp.constraints.append(CollisionConstraint(
+        [("r_sole", "l_sole")], influence_m=1.0, security_m=apart_m + 0.05,
+        geometry=probe.geometry))
+    obs = observation
+    for _ in range(20):
+        obs, *_ = env.step(controller.step(obs))
+    assert controller.diagnostics.fallbacks == 0
+    robot.update_kinematics(controller.q)
+    now_m = probe.pair_distances(robot)[("r_sole", "l_sole")].distance
+    assert abs(now_m - apart_m) < 1e-3  # held: neither pushed apart nor closer

@@ -1,9 +1,10 @@
 """Collision avoidance as velocity dampers (seed paper, III-A, constraint 5):
 
-    d(delta)/dt + T d2(delta)/dt2 >= -xi (delta - delta_s) / (delta_i - delta_s)
+    d(delta)/dt + T d2(delta)/dt2 >= min(-xi (delta - delta_s) / (delta_i - delta_s), 0)
 
 for every pair of geoms closer than the influence distance delta_i; delta_s is the security
-distance never entered and xi [m/s] the damping (the approach speed allowed at delta_i). With p
+distance never entered and xi [m/s] the damping (the approach speed allowed at delta_i). A pair
+found inside delta_s (a tick's overshoot) is held from coming closer, not pushed out. With p
 the robot's closest point, rigidly attached to its geom's joint, J_p its world point Jacobian
 and n the unit normal from the other geom towards the robot's:
 
@@ -197,7 +198,7 @@ class CollisionConstraint(Constraint):
             self._checked_model = robot.model
         nv, dt = robot.nv, context.dt
         self.distances = self.near_pair_distances(robot)
-        rows, lower, cache = [], [], {}
+        rows, speeds, rest, cache = [], [], [], {}
         scale = self.damping / (self.influence - self.security)
         for (first, second), result in self.distances.items():
             if result.distance >= self.influence:
@@ -211,9 +212,15 @@ class CollisionConstraint(Constraint):
             for witness in witnesses:
                 row, drift = self.witness_terms(robot, first, second, witness, cache)
                 rows.append(dt * row)
-                lower.append(-scale * (witness.distance - self.security) - row @ robot.v
-                             - dt * drift)
+                # Inside delta_s a pair is held from coming closer, not pushed out: along a
+                # held limb (a forearm along its stringer, its clamp held) the points near the
+                # clamp cannot move away, and the QP had no solution (proxsuite spent seconds
+                # a tick finding none); pushing only the closest point out switched the wrist
+                # pitch's servo off (LadderClimb-v0, 0.60 m, firm, seed 0, 58.5 s).
+                speeds.append(min(-scale * (witness.distance - self.security), 0.0))
+                rest.append(-row @ robot.v - dt * drift)
         A = np.zeros((len(rows), context.n_x))
         if rows:
             A[:, :nv] = np.vstack(rows)
-        return LinearRows(A, np.array(lower, dtype=float), np.full(len(rows), INFINITY))
+        lower = np.array(speeds, dtype=float) + np.array(rest, dtype=float)
+        return LinearRows(A, lower, np.full(len(rows), INFINITY))
