@@ -48,6 +48,11 @@ FORCE_FIELDS = {"right_foot": ("wrench_right_ankle", "r_ankle_ft"),
                 "left_hand": ("wrench_left_wrist", "l_wrist_ft")}
 COLLISION_SECURITY_M = 0.005  # the planner keeps 0.01 m: half of it for the model's tracking
 COLLISION_INFLUENCE_M = 0.05
+# Standing, while a clamp shuts, both clamps give way to the bar at this admittance
+# (ShutClamp.give_way), the held one under a position task of this weight and stiffness.
+CLAMP_GIVE_WAY_M_PER_NS = 6e-4
+HELD_CLAMP_GIVE_WAY_WEIGHT = 1000.0
+HELD_CLAMP_GIVE_WAY_STIFFNESS = 100.0
 FEET_FEEDBACK_GAIN = 1e-4  # [m/(N s)]: 100 N off the plan moves the CoM 1 cm/s
 FEET_FEEDBACK_MAX_M = 0.05
 FORCE_CONTROL_MARGIN_M = 0.01  # past the bar's free travel: the real clamp lags the model's
@@ -922,9 +927,31 @@ class ShutClamp(TimedState):
         super().start(context, sensed)
         self.jaw_before_rad = float(context.controller.jaw_targets[JAW_INDEX[self.limb]])
         context.controller.set_gripper(HANDS[self.limb], shut=True)
+        # Standing, the other hand's clamp on the same rung gives way too: the jaw squeezing
+        # the bar turns both wrists against each other through the body (LadderMount-v0 at
+        # 0.50 m: the left wrist pitch at its 16 N m, then the right one when only the
+        # shutting clamp gave way). Its contact is freed in translation and held by a task
+        # that follows the force sensed on it; its force control waits meanwhile.
+        self.giving_way: list[tuple[str, FramePositionTask]] = []
+        if not context.standing:
+            return
+        robot = context.robot
+        for other in HANDS:
+            contact = context.controller.qp.contacts.get(other)
+            if other == self.limb or contact is None:
+                continue
+            context.release_grip(other)
+            contact.free_axes = (0, 1, 2)
+            task = FramePositionTask(
+                robot, contact.frame, robot.data.oMf[robot.frame_id(contact.frame)].translation,
+                weight=HELD_CLAMP_GIVE_WAY_WEIGHT, stiffness=HELD_CLAMP_GIVE_WAY_STIFFNESS)
+            context.controller.add_task(f"{other}_give_way", task)
+            self.giving_way.append((other, task))
 
     def run(self, context: ClimbContext, sensed: dict) -> bool:
         self.tick(context)
+        if context.standing:
+            self.give_way(context, sensed)
         if self.elapsed_s < self.wait_s:
             return False
         jaw = sensed_jaw_rad(context, sensed, self.limb)
@@ -933,6 +960,26 @@ class ShutClamp(TimedState):
             self._output = (f"grasp_unconfirmed: {self.limb} jaw at {jaw:.2f} rad, its stop "
                             f"at {stop:.2f} rad")
         return True
+
+    def give_way(self, context: ClimbContext, sensed: dict) -> None:
+        """Each clamp's position target moves with the force the world exerts on it (an
+        admittance, as ForceAdmittance's towards zero): the clamps settle on the bar."""
+        dt = context.controller.dt
+        if self.limb in context.limb_tasks:
+            position, _ = context.limb_tasks[self.limb]
+            position.set_target(position.target + CLAMP_GIVE_WAY_M_PER_NS * dt
+                                * context.external_force(self.limb, sensed))
+        for other, task in self.giving_way:
+            task.set_target(task.target + CLAMP_GIVE_WAY_M_PER_NS * dt
+                            * context.external_force(other, sensed))
+
+    def teardown(self, context: ClimbContext) -> None:
+        for other, _ in self.giving_way:
+            context.controller.remove_task(f"{other}_give_way")
+            context.controller.qp.contacts[other].free_axes = ()
+            context.grip(other)
+        self.giving_way = []
+        super().teardown(context)
 
 
 class BackOff(TimedState):

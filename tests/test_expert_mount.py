@@ -4,7 +4,8 @@ front of the ladder, both clamps shut on rung 4 and the right foot on rung 1.
 The ladder is an iso14122 norm ladder 0.60 m wide (the norms allow 0.40 to 0.60 m). On the
 preset's 0.50 m the expert does not mount yet: with both clamps on one rung the model's chest
 must turn about 40 degrees (a clamp lies in its forearm's plane and each elbow stays 0.237 m
-from the chest's mid-plane), and from there the second arm cannot reach its approach start.
+from the chest's mid-plane). Both clamps shut on rung 4 there, but the left wrist pitch's
+servo switches off as the right foot is unloaded (21.5 s).
 """
 
 from __future__ import annotations
@@ -79,3 +80,22 @@ def test_the_mount_stays_within_the_servos_limits(mounted):
     assert mounted["wrist_force_n"] < 400.0
     assert not mounted["info"]["servo_off_joints"]
     assert mounted["fallbacks"] == 0
+
+
+def test_on_the_narrow_preset_both_clamps_shut_without_a_servo_off():
+    """On the preset's 0.50 m, the second jaw squeezing the bar turned both wrists against
+    each other through the body, and the left wrist pitch switched off at its 16 N m
+    (17.97 s). Both clamps give way to the bar while it shuts: both shut on rung 4 and the
+    robot goes on to lift its right foot (the expert stops later, see the module's note)."""
+    env = gym.make("LadderMount-v0", gripper="firm")
+    assert env.unwrapped.ladder.clear_width == pytest.approx(0.50)
+    policy = ExpertPolicy(env)
+    obs, info = env.reset(seed=0)
+    policy.reset(obs, info)
+    while policy.state_name != "unload_right_foot":
+        obs, _, terminated, truncated, info = env.step(policy.act(obs))
+        assert not (terminated or truncated), (info["failure"], info.get("servo_off_joints"))
+        assert env.unwrapped.data.time < 25.0, policy.state_name
+    assert info["grasping"] == {"right_hand": "rung_4", "left_hand": "rung_4"}
+    assert policy.execution.controller.diagnostics.fallbacks == 0
+    env.close()
