@@ -48,9 +48,11 @@ FORCE_FIELDS = {"right_foot": ("wrench_right_ankle", "r_ankle_ft"),
                 "left_hand": ("wrench_left_wrist", "l_wrist_ft")}
 COLLISION_SECURITY_M = 0.005  # the planner keeps 0.01 m: half of it for the model's tracking
 COLLISION_INFLUENCE_M = 0.05
-# Standing, while a clamp shuts, both clamps give way to the bar at this admittance
-# (ShutClamp.give_way), the held one under a position task of this weight and stiffness.
-CLAMP_GIVE_WAY_M_PER_NS = 6e-4
+# A limb's position target moves this fast per newton between the force sensed on it and its
+# target force (ForceAdmittance; ShutClamp.give_way, towards zero).
+FORCE_ADMITTANCE_M_PER_NS = 6e-4
+# Standing, while a clamp shuts, the held one gives way under a position task of this weight
+# and stiffness (ShutClamp).
 HELD_CLAMP_GIVE_WAY_WEIGHT = 1000.0
 HELD_CLAMP_GIVE_WAY_STIFFNESS = 100.0
 FEET_FEEDBACK_GAIN = 1e-4  # [m/(N s)]: 100 N off the plan moves the CoM 1 cm/s
@@ -485,7 +487,7 @@ class ForceAdmittance(TimedState):
     "<name>_timeout" if ``required``, else done where it got to (``error_n``: how far)."""
 
     def __init__(self, limb: str, target_force_n, name: str, tolerance_n: float = 20.0,
-                 admittance_m_per_ns: float = 6e-4, confirm_s: float = 0.1,
+                 admittance_m_per_ns: float = FORCE_ADMITTANCE_M_PER_NS, confirm_s: float = 0.1,
                  timeout_s: float = 4.0, required: bool = True) -> None:
         self.limb, self.target_force = limb, np.asarray(target_force_n, dtype=float)
         self.tolerance, self.admittance = tolerance_n, admittance_m_per_ns
@@ -967,10 +969,10 @@ class ShutClamp(TimedState):
         dt = context.controller.dt
         if self.limb in context.limb_tasks:
             position, _ = context.limb_tasks[self.limb]
-            position.set_target(position.target + CLAMP_GIVE_WAY_M_PER_NS * dt
+            position.set_target(position.target + FORCE_ADMITTANCE_M_PER_NS * dt
                                 * context.external_force(self.limb, sensed))
         for other, task in self.giving_way:
-            task.set_target(task.target + CLAMP_GIVE_WAY_M_PER_NS * dt
+            task.set_target(task.target + FORCE_ADMITTANCE_M_PER_NS * dt
                             * context.external_force(other, sensed))
 
     def teardown(self, context: ClimbContext) -> None:

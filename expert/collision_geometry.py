@@ -346,22 +346,13 @@ class CollisionGeometry:
         return PairDistance(float(distance), np.array(point, dtype=float),
                             result.getNearestPoint1(), _unit(result.normal))
 
-    def extreme_witnesses(self, data: pin.Data, first: str, second: str, closest: PairDistance,
-                          tilt_rad: float = 0.1, below: float = np.inf) -> list[PairDistance]:
-        """Distances from robot points to geom ``second`` at the ends of a near-degenerate
-        contact: where a box face or edge, or a capsule, lies (nearly) parallel to the other
-        shape, the closest points form a segment or a polygon and coal returns one of them,
-        which jumps from end to end between configurations. Those points of ``first``
-        (:meth:`extreme_points_local`), each at its distance to ``second`` (>= the pair's),
-        if below ``below`` [m] and not within 1 mm of ``closest.point``
-        (:meth:`witnesses_at`)."""
-        local = self.extreme_points_local(data, first, second, closest, tilt_rad)
-        return self.witnesses_at(data, first, second, local, closest, below)
-
     def extreme_points_local(self, data: pin.Data, first: str, second: str,
                              closest: PairDistance, tilt_rad: float = 0.1) -> list[np.ndarray]:
         """The points of robot geom ``first``, in its own frame, at the ends of its
-        near-degenerate contact with ``second``: tilting ``first`` by ``tilt_rad`` about its
+        near-degenerate contact with ``second``: where a box face or edge, or a capsule, lies
+        (nearly) parallel to the other shape, the closest points form a segment or a polygon
+        and coal returns one of them, which jumps from end to end between configurations
+        (:meth:`witnesses_at` gives their distances). Tilting ``first`` by ``tilt_rad`` about its
         closest point, around two tangent axes both ways, moves coal's witness to the extreme
         points of the set of closest points; each is taken back onto the untilted geom.
         Duplicates (within 1 mm of the closest point or of another) are dropped."""

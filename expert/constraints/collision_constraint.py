@@ -63,7 +63,7 @@ class CollisionConstraint(Constraint):
         ladder: the ladder (LadderSpec) the shapes are built from, if ``geometry`` is None.
         geometry: a CollisionGeometry to share (its jaw angles, its ladder).
         tilt_rad: > 0 also bounds, for every active pair, the distances of the robot points
-            at the ends of a near-degenerate contact (CollisionGeometry.extreme_witnesses,
+            at the ends of a near-degenerate contact (CollisionGeometry.extreme_points_local,
             found by tilting the robot geom this much): where a box face or edge or a capsule
             lies parallel to a rung, coal's closest point jumps between the ends of the
             contact segment from tick to tick, and a row on the closest point alone lets the
@@ -198,7 +198,7 @@ class CollisionConstraint(Constraint):
             self._checked_model = robot.model
         nv, dt = robot.nv, context.dt
         self.distances = self.near_pair_distances(robot)
-        rows, speeds, rest, cache = [], [], [], {}
+        rows, lower, cache = [], [], {}
         scale = self.damping / (self.influence - self.security)
         for (first, second), result in self.distances.items():
             if result.distance >= self.influence:
@@ -217,10 +217,9 @@ class CollisionConstraint(Constraint):
                 # clamp cannot move away, and the QP had no solution (proxsuite spent seconds
                 # a tick finding none); pushing only the closest point out switched the wrist
                 # pitch's servo off (LadderClimb-v0, 0.60 m, firm, seed 0, 58.5 s).
-                speeds.append(min(-scale * (witness.distance - self.security), 0.0))
-                rest.append(-row @ robot.v - dt * drift)
+                speed = min(-scale * (witness.distance - self.security), 0.0)
+                lower.append(speed + (-row @ robot.v - dt * drift))
         A = np.zeros((len(rows), context.n_x))
         if rows:
             A[:, :nv] = np.vstack(rows)
-        lower = np.array(speeds, dtype=float) + np.array(rest, dtype=float)
-        return LinearRows(A, lower, np.full(len(rows), INFINITY))
+        return LinearRows(A, np.array(lower, dtype=float), np.full(len(rows), INFINITY))
