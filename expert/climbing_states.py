@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
+from expert.clamp_load_control import ClampLoadControl
 from expert.constraints import CollisionConstraint
 from expert.controller import Controller
 from expert.fsm import DONE, State
@@ -51,10 +52,18 @@ COLLISION_INFLUENCE_M = 0.05
 # A limb's position target moves this fast per newton between the force sensed on it and its
 # target force (ForceAdmittance; ShutClamp.give_way, towards zero).
 FORCE_ADMITTANCE_M_PER_NS = 6e-4
+# A sole touched down on a rung is loaded at half that rate: at 6e-4 the right foot's load on
+# LadderClimb-v0's first rung (0.50 m preset) swung +-70 N about its target, 0.55 s a cycle,
+# until its 4 s ran out.
+FOOT_LOAD_ADMITTANCE_M_PER_NS = 3e-4
 # Standing, while a clamp shuts, the held one gives way under a position task of this weight
 # and stiffness (ShutClamp).
 HELD_CLAMP_GIVE_WAY_WEIGHT = 1000.0
 HELD_CLAMP_GIVE_WAY_STIFFNESS = 100.0
+# Standing, a held clamp's load control (expert.clamp_load_control): 100 N off its target
+# moves the model's clamp 2 cm/s, at most 4 cm from where it was held.
+CLAMP_LOAD_ADMITTANCE = 4e-4  # [m/(N s)]
+CLAMP_LOAD_MAX_OFFSET_M = 0.04
 FEET_FEEDBACK_GAIN = 1e-4  # [m/(N s)]: 100 N off the plan moves the CoM 1 cm/s
 FEET_FEEDBACK_MAX_M = 0.05
 FORCE_CONTROL_MARGIN_M = 0.01  # past the bar's free travel: the real clamp lags the model's
@@ -148,6 +157,10 @@ class ClimbContext:
     anchors: dict[str, np.ndarray] = field(default_factory=dict)
     # Per sole held on the ladder, the control of its real load (:meth:`refresh_sole_loads`).
     sole_loads: dict[str, SoleLoadControl] = field(default_factory=dict)
+    # Standing, per held clamp, the control of its real load (:meth:`refresh_clamp_loads`),
+    # and the forces [N, world] a state asks of them instead of their planned ones.
+    clamp_loads: dict[str, ClampLoadControl] = field(default_factory=dict)
+    clamp_force_targets: dict[str, np.ndarray] = field(default_factory=dict)
 
     @classmethod
     def on_planned_stance(cls, controller: Controller, plan: Plan, index: int,
@@ -197,6 +210,7 @@ class ClimbContext:
         the soles' planned forces instead (:meth:`feet_force_feedback`), and with both soles on
         rungs their load split controlled (:meth:`refresh_sole_loads`)."""
         self.refresh_sole_loads()
+        self.refresh_clamp_loads()
         compensation = self.controller.compensation
         compensation.reset()
         self.com.error_offset = 0.0
@@ -331,6 +345,43 @@ class ClimbContext:
                     admittance_m_per_ns=SOLE_LOAD_ADMITTANCE, max_offset_m=SOLE_LOAD_MAX_OFFSET_M)
                 self.sole_loads[limb] = control
                 self.controller.force_controls.append(control)
+
+    def refresh_clamp_loads(self) -> None:
+        """Standing, each clamp held in the QP gets a :class:`ClampLoadControl` (from where the
+        model's clamp is then) towards its planned force, or the one a state asks of it
+        (``clamp_force_targets``); its gripper force control waits meanwhile (both would move
+        the clamp along its insertion axis). A control ends, and the clamp's force control
+        starts again, when the robot no longer stands or its contact leaves the QP."""
+        contacts = self.controller.qp.contacts
+        standing = self.standing
+        for hand, control in list(self.clamp_loads.items()):
+            if standing and contacts.get(hand) is control.contact:
+                continue
+            control.release()
+            self.controller.force_controls.remove(control)
+            del self.clamp_loads[hand]
+            if contacts.get(hand) is control.contact:
+                self.grip(hand)
+        if not standing:
+            return
+        for hand in HANDS:
+            if hand in contacts and hand not in self.clamp_loads:
+                self.release_grip(hand)
+                control = ClampLoadControl(
+                    self.controller, hand,
+                    measured_force_n=lambda sensed, hand=hand: self.external_force(hand, sensed),
+                    target_force_n=lambda sensed, hand=hand: self.clamp_load_target(hand),
+                    admittance_m_per_ns=CLAMP_LOAD_ADMITTANCE,
+                    max_offset_m=CLAMP_LOAD_MAX_OFFSET_M, weight=HELD_CLAMP_GIVE_WAY_WEIGHT,
+                    stiffness=HELD_CLAMP_GIVE_WAY_STIFFNESS)
+                self.clamp_loads[hand] = control
+                self.controller.force_controls.append(control)
+
+    def clamp_load_target(self, hand: str) -> np.ndarray | None:
+        """(3,) [N, world] the force held ``hand``'s clamp should carry now."""
+        if hand in self.clamp_force_targets:
+            return self.clamp_force_targets[hand]
+        return self.planned_forces.get(hand)
 
     def sole_load_target(self, sole: str, sensed: dict) -> np.ndarray | None:
         """(3,) [N, world] the force ``sole`` should carry: its planned force, scaled so that
@@ -932,23 +983,10 @@ class ShutClamp(TimedState):
         # Standing, the other hand's clamp on the same rung gives way too: the jaw squeezing
         # the bar turns both wrists against each other through the body (LadderMount-v0 at
         # 0.50 m: the left wrist pitch at its 16 N m, then the right one when only the
-        # shutting clamp gave way). Its contact is freed in translation and held by a task
-        # that follows the force sensed on it; its force control waits meanwhile.
-        self.giving_way: list[tuple[str, FramePositionTask]] = []
-        if not context.standing:
-            return
-        robot = context.robot
-        for other in HANDS:
-            contact = context.controller.qp.contacts.get(other)
-            if other == self.limb or contact is None:
-                continue
-            context.release_grip(other)
-            contact.free_axes = (0, 1, 2)
-            task = FramePositionTask(
-                robot, contact.frame, robot.data.oMf[robot.frame_id(contact.frame)].translation,
-                weight=HELD_CLAMP_GIVE_WAY_WEIGHT, stiffness=HELD_CLAMP_GIVE_WAY_STIFFNESS)
-            context.controller.add_task(f"{other}_give_way", task)
-            self.giving_way.append((other, task))
+        # shutting clamp gave way). Its load control asks it for no force meanwhile.
+        self.giving_way = [other for other in context.clamp_loads if other != self.limb]
+        for other in self.giving_way:
+            context.clamp_force_targets[other] = np.zeros(3)
 
     def run(self, context: ClimbContext, sensed: dict) -> bool:
         self.tick(context)
@@ -964,22 +1002,17 @@ class ShutClamp(TimedState):
         return True
 
     def give_way(self, context: ClimbContext, sensed: dict) -> None:
-        """Each clamp's position target moves with the force the world exerts on it (an
-        admittance, as ForceAdmittance's towards zero): the clamps settle on the bar."""
-        dt = context.controller.dt
+        """The shutting clamp's position target moves with the force the world exerts on it
+        (an admittance, as ForceAdmittance's towards zero): it settles on the bar."""
         if self.limb in context.limb_tasks:
             position, _ = context.limb_tasks[self.limb]
-            position.set_target(position.target + FORCE_ADMITTANCE_M_PER_NS * dt
+            position.set_target(position.target + FORCE_ADMITTANCE_M_PER_NS
+                                * context.controller.dt
                                 * context.external_force(self.limb, sensed))
-        for other, task in self.giving_way:
-            task.set_target(task.target + FORCE_ADMITTANCE_M_PER_NS * dt
-                            * context.external_force(other, sensed))
 
     def teardown(self, context: ClimbContext) -> None:
-        for other, _ in self.giving_way:
-            context.controller.remove_task(f"{other}_give_way")
-            context.controller.qp.contacts[other].free_axes = ()
-            context.grip(other)
+        for other in self.giving_way:
+            context.clamp_force_targets.pop(other, None)
         self.giving_way = []
         super().teardown(context)
 
@@ -1090,6 +1123,6 @@ def change_states(plan: Plan, index: int) -> list[State]:
         if not after.stance.stands_on_ground:
             states.append(Load(target, required=False, timeout_s=HAND_LOAD_TIMEOUT_S))
     else:
-        states.append(Load(target))
+        states.append(Load(target, admittance_m_per_ns=FOOT_LOAD_ADMITTANCE_M_PER_NS))
     states += [AddContact(target), ShiftPosture(after, name=f"shift_onto_{limb}")]
     return states

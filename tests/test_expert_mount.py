@@ -1,11 +1,13 @@
 """The expert solves LadderMount-v0, in MuJoCo, closed loop on observations: from standing in
 front of the ladder, both clamps shut on rung 4 and the right foot on rung 1.
 
-The ladder is an iso14122 norm ladder 0.60 m wide (the norms allow 0.40 to 0.60 m). On the
-preset's 0.50 m the expert does not mount yet: with both clamps on one rung the model's chest
-must turn about 40 degrees (a clamp lies in its forearm's plane and each elbow stays 0.237 m
-from the chest's mid-plane). Both clamps shut on rung 4 there, but the left wrist pitch's
-servo switches off as the right foot is unloaded (21.5 s).
+Two iso14122 norm ladders (the norms allow 0.40 to 0.60 m of clear width): 0.60 m wide, with
+both gripper presets, and the environment's preset (0.50 m) with the firm clamps. On 0.50 m,
+with both clamps on one rung, the model's chest must turn about 40 degrees (a clamp lies in
+its forearm's plane and each elbow stays 0.237 m from the chest's mid-plane), and the arms
+fight through the bar as the weight shifts: the held clamps' load control
+(expert/clamp_load_control.py) is what lets it mount there. With the `hrp2_2014` clamps on
+0.50 m the right wrist pitch's servo still switches off during the right foot's transfer.
 """
 
 from __future__ import annotations
@@ -21,8 +23,9 @@ from models.ladder_spec import ladder_preset
 WIDE_NORM_LADDER = ladder_preset("iso14122").replace(clear_width=0.60)
 
 
-def mount(gripper: str) -> dict:
-    env = gym.make("LadderMount-v0", gripper=gripper, ladder=WIDE_NORM_LADDER)
+def mount(gripper: str, ladder=None) -> dict:
+    env = gym.make("LadderMount-v0", gripper=gripper,
+                   **({} if ladder is None else {"ladder": ladder}))
     sim = env.unwrapped
     policy = ExpertPolicy(env)
     obs, info = env.reset(seed=0)
@@ -51,9 +54,11 @@ def mount(gripper: str) -> dict:
     return result
 
 
-@pytest.fixture(scope="module", params=["firm", "hrp2_2014"])
+@pytest.fixture(scope="module", params=[("firm", WIDE_NORM_LADDER),
+                                        ("hrp2_2014", WIDE_NORM_LADDER), ("firm", None)],
+                ids=["firm-0.60m", "hrp2_2014-0.60m", "firm-preset-0.50m"])
 def mounted(request):
-    return mount(request.param)
+    return mount(*request.param)
 
 
 def test_the_expert_mounts_the_ladder(mounted):
@@ -80,22 +85,3 @@ def test_the_mount_stays_within_the_servos_limits(mounted):
     assert mounted["wrist_force_n"] < 400.0
     assert not mounted["info"]["servo_off_joints"]
     assert mounted["fallbacks"] == 0
-
-
-def test_on_the_narrow_preset_both_clamps_shut_without_a_servo_off():
-    """On the preset's 0.50 m, the second jaw squeezing the bar turned both wrists against
-    each other through the body, and the left wrist pitch switched off at its 16 N m
-    (17.97 s). Both clamps give way to the bar while it shuts: both shut on rung 4 and the
-    robot goes on to lift its right foot (the expert stops later, see the module's note)."""
-    env = gym.make("LadderMount-v0", gripper="firm")
-    assert env.unwrapped.ladder.clear_width == pytest.approx(0.50)
-    policy = ExpertPolicy(env)
-    obs, info = env.reset(seed=0)
-    policy.reset(obs, info)
-    while policy.state_name != "unload_right_foot":
-        obs, _, terminated, truncated, info = env.step(policy.act(obs))
-        assert not (terminated or truncated), (info["failure"], info.get("servo_off_joints"))
-        assert env.unwrapped.data.time < 25.0, policy.state_name
-    assert info["grasping"] == {"right_hand": "rung_4", "left_hand": "rung_4"}
-    assert policy.execution.controller.diagnostics.fallbacks == 0
-    env.close()
