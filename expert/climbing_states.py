@@ -37,6 +37,7 @@ from expert.stance_contacts import qp_contact
 from expert.stance_problem import clearance_pairs
 from expert.stances import LIMB_JOINT_PREFIX, LimbContact, Stance, rung_index
 from expert.tasks import ComTask, FrameOrientationTask, FramePositionTask, PostureTask
+from expert.wrist_torque_control import WristTorqueControl
 from models.errors import ControllerError
 from models.hrp2 import spec as hrp2_spec
 from models.hrp2.gripper import CAVITY_HALF_WIDTH, bar_free_travel_m
@@ -161,6 +162,8 @@ class ClimbContext:
     # and the forces [N, world] a state asks of them instead of their planned ones.
     clamp_loads: dict[str, ClampLoadControl] = field(default_factory=dict)
     clamp_force_targets: dict[str, np.ndarray] = field(default_factory=dict)
+    # Per held clamp, the turn about its bar against its wrist pitch's torque.
+    wrist_torques: dict[str, WristTorqueControl] = field(default_factory=dict)
 
     @classmethod
     def on_planned_stance(cls, controller: Controller, plan: Plan, index: int,
@@ -211,6 +214,7 @@ class ClimbContext:
         rungs their load split controlled (:meth:`refresh_sole_loads`)."""
         self.refresh_sole_loads()
         self.refresh_clamp_loads()
+        self.refresh_wrist_torques()
         compensation = self.controller.compensation
         compensation.reset()
         self.com.error_offset = 0.0
@@ -375,6 +379,21 @@ class ClimbContext:
                     max_offset_m=CLAMP_LOAD_MAX_OFFSET_M, weight=HELD_CLAMP_GIVE_WAY_WEIGHT,
                     stiffness=HELD_CLAMP_GIVE_WAY_STIFFNESS)
                 self.clamp_loads[hand] = control
+                self.controller.force_controls.append(control)
+
+    def refresh_wrist_torques(self) -> None:
+        """Each clamp held in the QP gets a :class:`WristTorqueControl` (from where the
+        model's clamp is then); a control ends when its contact leaves the QP."""
+        contacts = self.controller.qp.contacts
+        for hand, control in list(self.wrist_torques.items()):
+            if contacts.get(hand) is not control.contact:
+                control.release()
+                self.controller.force_controls.remove(control)
+                del self.wrist_torques[hand]
+        for hand, side in HANDS.items():
+            if hand in contacts and hand not in self.wrist_torques:
+                control = WristTorqueControl(self.controller, hand, side)
+                self.wrist_torques[hand] = control
                 self.controller.force_controls.append(control)
 
     def clamp_load_target(self, hand: str) -> np.ndarray | None:

@@ -48,6 +48,7 @@ from expert.posture_generator import (
     PostureProblem,
     PostureResult,
     PostureWeights,
+    check_joint_torque_fractions,
     generate_posture,
     normal_to_bar_in_frame,
     posture_cost,
@@ -106,6 +107,8 @@ class PlannerSettings:
         torque_fraction: the fraction of the effort limits a planned posture's static torques
             may use (``PostureProblem.torque_fraction``): the rest is the margin the robot's
             controller needs for what the rigid model misses.
+        joint_torque_fractions: joint name -> its own fraction in place of
+            ``torque_fraction`` (``PostureProblem.joint_torque_fractions``).
         max_total_iterations: the planning run's budget of SQP iterations (a global repair's
             times its stances squared): the one-by-one pass with every strategy, attempt and repair,
             and the transitions; the global mode's improvement is not counted (None: no
@@ -141,6 +144,7 @@ class PlannerSettings:
     global_window: int = 3
     global_max_iterations: int = 60
     torque_fraction: float = 0.75
+    joint_torque_fractions: dict[str, float] = field(default_factory=dict)
     max_total_iterations: int | None = None
     transition_force_weight: float | None = None
 
@@ -217,6 +221,7 @@ class _Context:
         self.ladder, self.jaw_stop_rad, self.settings = ladder, jaw_stop_rad, settings
         self.strategy = settings.strategies[0]
         self.robot = robot or RobotModel.load()
+        check_joint_torque_fractions(self.robot, settings.joint_torque_fractions, PlanningError)
         self.collision = CollisionGeometry(ladder, self.robot.model)
         self.collision.set_jaw_angles([jaw_stop_rad, jaw_stop_rad])
         model = self.robot.model
@@ -268,6 +273,7 @@ class _Context:
         problem.max_iterations = self.settings.max_iterations
         problem.tolerance = self.settings.tolerance
         problem.torque_fraction = self.settings.torque_fraction
+        problem.joint_torque_fractions = dict(self.settings.joint_torque_fractions)
         for index, (limb, target) in enumerate(zip(stance.contacts, problem.contacts)):
             if fixed and limb.limb in fixed:
                 problem.contacts[index] = held_target(target, fixed[limb.limb])

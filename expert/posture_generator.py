@@ -184,6 +184,9 @@ class PostureProblem:
         torque_fraction: the fraction of the effort limits the posture's static torques may
             use, (0, 1]: a margin for what the rigid model misses on the real robot (the ankle
             bushes, servo sag, clamp gaps), which loads the joints beyond the model's torques.
+        joint_torque_fractions: joint name -> its own fraction, in place of
+            ``torque_fraction``, for joints whose real load the model misses most (a wrist,
+            whose torque is the hand's force times where the bar sits in the loose clamp).
         com_over_frames: frames whose mean the CoM is drawn over, horizontally, with the
             weight ``weights.com_centering`` (e.g. both soles of a standing stance).
     """
@@ -199,11 +202,16 @@ class PostureProblem:
     max_iterations: int = 200
     tolerance: float = 1e-4
     torque_fraction: float = 1.0
+    joint_torque_fractions: dict[str, float] = field(default_factory=dict)
     com_over_frames: tuple[str, ...] = ()
 
     def effort_limit(self) -> np.ndarray:
         """(nv - 6,) the actuated joints' torque bounds the posture keeps [N m]."""
-        return self.torque_fraction * self.robot.model.effortLimit[6:]
+        model = self.robot.model
+        fractions = np.full(model.nv - 6, self.torque_fraction)
+        for name, fraction in self.joint_torque_fractions.items():
+            fractions[model.idx_vs[model.getJointId(name)] - 6] = fraction
+        return fractions * model.effortLimit[6:]
 
 
 @dataclass
@@ -336,6 +344,20 @@ def _external_forces(robot: RobotModel, targets: list[ContactTarget],
         wrench_frame = pin.Force(target.contact.wrench_basis @ lam)
         fext[frame.parentJoint] += frame.placement.act(wrench_frame)
     return fext
+
+
+def check_joint_torque_fractions(robot: RobotModel, fractions: dict[str, float],
+                                 error: type[Exception]) -> None:
+    """Raises ``error`` naming a joint of ``fractions`` that is not an actuated joint of
+    ``robot``, or a fraction outside (0, 1]."""
+    model = robot.model
+    actuated = [model.names[j] for j in range(2, model.njoints)]  # after universe and base
+    for name, fraction in fractions.items():
+        if name not in actuated:
+            raise error(f"joint_torque_fractions: unknown joint {name!r}; the actuated joints "
+                        f"are {actuated}")
+        if not 0.0 < fraction <= 1.0:
+            raise error(f"joint_torque_fractions[{name!r}] = {fraction} must be in (0, 1]")
 
 
 def static_torque(robot: RobotModel, q: np.ndarray, targets: list[ContactTarget],
@@ -490,6 +512,7 @@ def _check_problem(problem: PostureProblem, q_init: np.ndarray) -> None:
         raise ControllerError("a posture problem needs at least one contact")
     if not 0.0 < problem.torque_fraction <= 1.0:
         raise ControllerError(f"torque_fraction {problem.torque_fraction} must be in (0, 1]")
+    check_joint_torque_fractions(robot, problem.joint_torque_fractions, ControllerError)
     names = [t.contact.name for t in problem.contacts]
     if len(set(names)) != len(names):
         raise ControllerError(f"contact names must be unique, got {names}")

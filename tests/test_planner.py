@@ -227,6 +227,12 @@ def test_impossible_ladders_and_bad_input_are_refused():
     with pytest.raises(PlanningError, match="differ by"):
         plan_stances(ISO, [Stance.of(right_foot="floor"), Stance.of(left_foot="floor")],
                      jaw_stop_rad=JAW_STOP)
+    with pytest.raises(PlanningError, match="unknown joint 'WRIST'"):
+        plan_climb(ISO, jaw_stop_rad=JAW_STOP,
+                   settings=PlannerSettings(joint_torque_fractions={"WRIST": 0.5}))
+    with pytest.raises(PlanningError, match=r"'LARM_JOINT5'\] = 1.5 must be in \(0, 1\]"):
+        plan_climb(ISO, jaw_stop_rad=JAW_STOP,
+                   settings=PlannerSettings(joint_torque_fractions={"LARM_JOINT5": 1.5}))
 
 
 def test_a_transition_force_weight_moves_the_body_over_the_feet_before_a_hand_leaves(robot):

@@ -241,3 +241,37 @@ def test_bad_input_raises(robot):
         ContactTarget(contact, "hinged", pin.SE3.Identity())
     with pytest.raises(ControllerError):
         generate_posture(PostureProblem(robot, [], robot.half_sitting()), robot.half_sitting())
+
+
+# -- 5. a joint's own torque fraction --------------------------------------------------------
+
+def test_a_joint_torque_fraction_bounds_that_joints_static_torque(robot, ladder_solution):
+    spec, _, result = ladder_solution
+    model = robot.model
+    effort = model.effortLimit[6:]
+    arm_joints = [name for name in model.names[2:] if "ARM_JOINT" in name]
+    column = {name: model.idx_vs[model.getJointId(name)] - 6 for name in arm_joints}
+    ratio = {name: abs(result.tau[6:][column[name]]) / effort[column[name]]
+             for name in arm_joints}
+    loaded = max(ratio, key=ratio.get)
+    assert ratio[loaded] > 0.05, ratio  # the stance loads its arms
+    fraction = 0.5 * ratio[loaded]
+    bounded_problem, q_init = ladder_problem(robot, spec, DESCEND_STANCE)
+    bounded_problem.joint_torque_fractions = {loaded: fraction}
+    assert bounded_problem.effort_limit()[column[loaded]] == pytest.approx(
+        fraction * effort[column[loaded]])
+    bounded = generate_posture(bounded_problem, q_init)
+    assert bounded.status == "converged", bounded.status
+    check_statics(robot, bounded, bounded_problem)
+    assert abs(bounded.tau[6:][column[loaded]]) <= fraction * effort[column[loaded]] * (1 + 1e-3)
+
+
+def test_a_joint_torque_fraction_must_name_a_joint_and_lie_in_0_1(robot, ladder_solution):
+    spec, _, _ = ladder_solution
+    problem, q_init = ladder_problem(robot, spec, DESCEND_STANCE)
+    problem.joint_torque_fractions = {"RARM_JOINT9": 0.5}
+    with pytest.raises(ControllerError, match="unknown joint 'RARM_JOINT9'"):
+        generate_posture(problem, q_init)
+    problem.joint_torque_fractions = {"RARM_JOINT5": 0.0}
+    with pytest.raises(ControllerError, match=r"RARM_JOINT5.*must be in \(0, 1\]"):
+        generate_posture(problem, q_init)

@@ -1,0 +1,113 @@
+"""The wrist torque control of the held clamps (expert/wrist_torque_control.py), in MuJoCo.
+
+HRP-2 starts in a planned stance of the iso14122 climb (the preset's 0.50 m, firm clamps): both
+soles on rung 1, one clamp on rung 4, the other hand free, the body hanging from the held clamp
+as the plan has it. The held wrist pitch carries the bar's force times its lever. With the
+control the held clamp turns about its bar until that torque is nearly gone; without it
+(zero rate) the torque stays where the servos' strain puts it. The wrist torque the control
+reads from the wrist's force sensor is the one MuJoCo's servo exerts (opposite sign).
+"""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import ladder_env  # noqa: F401
+from expert.climbing_states import HANDS, ClimbContext
+from expert.controller import Controller
+from expert.planner import plan_climb
+from expert.wrist_torque_control import WRIST_PITCH_JOINT, WristTorqueControl
+from ladder_env.initial_posture import planned_qpos
+from models.errors import ControllerError
+from models.hrp2 import GRIPPER_PRESETS
+from models.ladder_spec import ladder_preset
+
+RUN_S = 3.0
+SITES = {"right_foot": "r_sole", "left_foot": "l_sole", "right_hand": "r_gripper",
+         "left_hand": "l_gripper"}
+
+
+@pytest.fixture(scope="module")
+def plan():
+    return plan_climb(ladder_preset("iso14122"), jaw_stop_rad=GRIPPER_PRESETS["firm"].jaw_stop_rad,
+                      target_rung=2)
+
+
+def one_hand_index(plan) -> int:
+    """The first stance with both soles on rung 1 and one clamp held."""
+    for index, planned in enumerate(plan.stances):
+        stance = planned.stance
+        if (stance.surface("right_foot") == stance.surface("left_foot") == "rung_1"
+                and sum(bool(stance.surface(hand)) for hand in HANDS) == 1):
+            return index
+    raise AssertionError("the plan has no stance on rung 1 with one clamp held")
+
+
+def hang(plan, rate_per_s: float) -> dict:
+    index = one_hand_index(plan)
+    env = gym.make("LadderClimb-v0", gripper="firm", ladder=plan.ladder,
+                   max_episode_steps=100_000)
+    env.reset(seed=0)
+    sim = env.unwrapped
+    stance = plan.stances[index]
+    obs, _ = env.reset(seed=0, options={
+        "initial_qpos": planned_qpos(sim.model, plan.joint_names, stance.q, plan.jaw_stop_rad),
+        "shut_clamps": [HANDS[c.limb] for c in stance.contacts if c.limb in HANDS]})
+    controller = Controller()
+    context = ClimbContext.on_planned_stance(controller, plan, index, obs)
+    (hand, control), = context.wrist_torques.items()
+    control.rate = rate_per_s
+    servo = sim.model.actuator(WRIST_PITCH_JOINT[HANDS[hand]]).id
+    site = {limb: sim.model.site(name).id for limb, name in SITES.items()}
+    start = {limb: sim.data.site_xpos[i].copy() for limb, i in site.items()}
+    servo_torque, read_error = [], []
+    for _ in range(round(RUN_S / controller.dt)):
+        sensed = controller.parse(obs)
+        obs, _, terminated, _, info = env.step(controller.step(obs, sensed))
+        assert not terminated, info["failure"]
+        servo_torque.append(float(sim.data.actuator_force[servo]))
+        read_error.append(abs(control.torque_nm + servo_torque[-1]))
+    last_second = round(1.0 / controller.dt)
+    record = {
+        "hand": hand,
+        "servo_torque_nm": float(np.mean(np.abs(servo_torque[-last_second:]))),
+        "read_error_nm": float(np.median(read_error)),
+        "turn_rad": control.turn_rad,
+        "motion_m": {limb: float(np.linalg.norm(sim.data.site_xpos[i] - start[limb]))
+                     for limb, i in site.items() if context.surfaces.get(limb)},
+        "grasping": info["grasping"][hand],
+        "fallbacks": controller.diagnostics.fallbacks}
+    env.close()
+    return record
+
+
+@pytest.fixture(scope="module")
+def runs(plan):
+    return {"on": hang(plan, rate_per_s=2.0), "off": hang(plan, rate_per_s=0.0)}
+
+
+def test_the_wrist_torque_read_from_the_sensor_is_the_servos(runs):
+    assert runs["off"]["read_error_nm"] < 0.5, runs["off"]
+
+
+def test_turning_the_clamp_about_its_bar_unloads_the_wrist(runs):
+    on, off = runs["on"], runs["off"]
+    assert off["servo_torque_nm"] > 3.0, off  # the hanging body loads the wrist
+    assert on["servo_torque_nm"] < 0.3 * off["servo_torque_nm"], (on, off)
+    assert 0.0 < abs(on["turn_rad"]) <= 0.35
+    assert off["turn_rad"] == 0.0
+    assert on["fallbacks"] == 0
+
+
+def test_the_clamp_turns_on_its_bar_without_sliding(runs):
+    for run in runs.values():
+        assert run["grasping"].startswith("rung_"), run
+        assert max(run["motion_m"].values()) < 0.01, run["motion_m"]
+
+
+def test_a_wrist_torque_control_needs_a_clamp_contact():
+    controller = Controller()
+    with pytest.raises(ControllerError, match="not a clamp contact"):
+        WristTorqueControl(controller, "right_foot", "right")
+    with pytest.raises(ControllerError, match="hand must be"):
+        WristTorqueControl(controller, "right_hand", "middle")
