@@ -57,12 +57,10 @@ FORCE_ADMITTANCE_M_PER_NS = 6e-4
 # LadderClimb-v0's first rung (0.50 m preset) swung +-70 N about its target, 0.55 s a cycle,
 # until its 4 s ran out.
 FOOT_LOAD_ADMITTANCE_M_PER_NS = 3e-4
-# Standing, while a clamp shuts, the held one gives way under a position task of this weight
-# and stiffness (ShutClamp).
-HELD_CLAMP_GIVE_WAY_WEIGHT = 1000.0
-HELD_CLAMP_GIVE_WAY_STIFFNESS = 100.0
 # Standing, a held clamp's load control (expert.clamp_load_control): 100 N off its target
-# moves the model's clamp 2 cm/s, at most 4 cm from where it was held.
+# moves the model's clamp 4 cm/s, at most 4 cm from where it was held. At 2e-4 it lagged the
+# weight shift of LadderMount-v0's 0.50 m preset by 50 N, the left wrist pitch at 99 % of its
+# limit.
 CLAMP_LOAD_ADMITTANCE = 4e-4  # [m/(N s)]
 CLAMP_LOAD_MAX_OFFSET_M = 0.04
 FEET_FEEDBACK_GAIN = 1e-4  # [m/(N s)]: 100 N off the plan moves the CoM 1 cm/s
@@ -376,8 +374,7 @@ class ClimbContext:
                     measured_force_n=lambda sensed, hand=hand: self.external_force(hand, sensed),
                     target_force_n=lambda sensed, hand=hand: self.clamp_load_target(hand),
                     admittance_m_per_ns=CLAMP_LOAD_ADMITTANCE,
-                    max_offset_m=CLAMP_LOAD_MAX_OFFSET_M, weight=HELD_CLAMP_GIVE_WAY_WEIGHT,
-                    stiffness=HELD_CLAMP_GIVE_WAY_STIFFNESS)
+                    max_offset_m=CLAMP_LOAD_MAX_OFFSET_M)
                 self.clamp_loads[hand] = control
                 self.controller.force_controls.append(control)
 

@@ -6,7 +6,8 @@ forces lambda (cone-edge weights) such that
 * each contact frame meets its contact model (seed paper II-A):
     - "fixed": the frame's placement equals the target (6 equalities);
     - "planar": the frame's z axis along the plane's normal N (2), its origin on the plane (1),
-      free in yaw, its origin inside a rectangle of the plane (4 inequalities);
+      free in yaw (or within ``yaw_range``), its origin inside a rectangle of the plane (4
+      inequalities);
     - "cylindrical": a point of the frame on the bar's axis (2), the frame's bar axis along the
       bar's axis T (2), free to rotate about the bar and to slide along it within
       [w_min, w_max] (2 inequalities), and optionally to turn about it only within a range
@@ -100,6 +101,9 @@ class ContactTarget:
             cylindrical: origin on the bar's axis, T (x column) along the bar.
         rectangle: planar only: (t_min, t_max, b_min, b_max) [m], where the frame's origin may
             lie, in the plane's (T, B) coordinates from its origin.
+        yaw_range: planar only: (min, max) [rad] of the frame's x axis's angle about N from
+            T, or None (free in yaw): a sole on a narrow step stays square to it, else its
+            patch reaches past the step's edges.
         slide_range: cylindrical only: (w_min, w_max) [m] of the frame point along T.
         point_in_frame: cylindrical only: (3,) the frame's point [m] held on the bar's axis.
         bar_axis_in_frame: cylindrical only: (3,) the frame's axis held along the bar's.
@@ -115,6 +119,7 @@ class ContactTarget:
     model: str
     placement: pin.SE3
     rectangle: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    yaw_range: tuple[float, float] | None = None
     slide_range: tuple[float, float] = (0.0, 0.0)
     point_in_frame: np.ndarray = field(default_factory=lambda: np.zeros(3))
     bar_axis_in_frame: np.ndarray = field(default_factory=lambda: np.array([0.0, 1.0, 0.0]))
@@ -137,6 +142,9 @@ class ContactTarget:
         w_min, w_max = self.slide_range
         if t_min > t_max or b_min > b_max or w_min > w_max:
             raise ControllerError(f"contact {self.contact.name}: empty rectangle or slide range")
+        if self.yaw_range is not None and not self.yaw_range[0] <= self.yaw_range[1]:
+            raise ControllerError(f"contact {self.contact.name}: empty yaw range "
+                                  f"{self.yaw_range}")
 
 
 @dataclass(frozen=True)
@@ -291,8 +299,15 @@ def _contact_rows(robot: RobotModel, target: ContactTarget) -> _Rows:
             rows.append(direction @ jacobian[:3])
             values.append(direction @ offset)
         t_min, t_max, b_min, b_max = target.rectangle
-        return _Rows(np.array(rows), np.array(values), np.array([0, 0, 0, t_min, b_min]),
-                     np.array([0, 0, 0, t_max, b_max]))
+        lower, upper = [0, 0, 0, t_min, b_min], [0, 0, 0, t_max, b_max]
+        if target.yaw_range is not None:
+            x_axis = placement.rotation[:, 0]
+            rows.append(N @ jacobian[3:])  # d(yaw)/dt = omega . N
+            values.append(float(np.arctan2(x_axis @ B, x_axis @ T)))
+            lower.append(target.yaw_range[0])
+            upper.append(target.yaw_range[1])
+        return _Rows(np.array(rows), np.array(values), np.array(lower, dtype=float),
+                     np.array(upper, dtype=float))
     # cylindrical
     point_offset = placement.rotation @ target.point_in_frame
     point = placement.translation + point_offset

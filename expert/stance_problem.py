@@ -77,8 +77,10 @@ def _sole_y_range(limb: LimbContact, outer: float) -> tuple[float, float]:
 
 
 def _plane_target(contact, rotation: np.ndarray, origin: np.ndarray,
-                  rectangle: tuple[float, float, float, float]) -> ContactTarget:
-    return ContactTarget(contact, "planar", pin.SE3(rotation, origin), rectangle=rectangle)
+                  rectangle: tuple[float, float, float, float],
+                  yaw_range: tuple[float, float] | None = None) -> ContactTarget:
+    return ContactTarget(contact, "planar", pin.SE3(rotation, origin), rectangle=rectangle,
+                         yaw_range=yaw_range)
 
 
 def _band(low: float, high: float, nominal: float, band_m: float | None) -> tuple[float, float]:
@@ -153,13 +155,16 @@ def contact_target(ladder: LadderSpec, limb: LimbContact, jaw_stop_rad: float,
                                                  -ladder.rung_diameter / 2],
                                  turn_range=(-SOLE_ROCK_RAD, SOLE_ROCK_RAD),
                                  turn_reference=np.array([1.0, 0.0, 0.0]))
-        # Square or flat: the sole level on the top face, its patch within the step's depth.
+        # Square or flat: the sole level on the top face and square to the rung, its patch
+        # within the step's depth (free in yaw, a sole on the iso14122 ladder's 29 mm step
+        # turned 0.2 rad and its patch reached 3.6 mm past the step's edge).
         half_depth = max(ladder.rung_step_depth / 2 - SOLE_EDGE_MARGIN_M, 0.0)
         contact = sole_on_rung(name, side, friction, RUNG_AHEAD_OF_ANKLE_M, half_width,
                                half_depth_m=half_depth)
         top = np.array([centre[0] - RUNG_AHEAD_OF_ANKLE_M, 0.0, ladder.rung_top_z(rung)])
         slack = max(ladder.rung_step_depth / 2 - half_depth - SOLE_EDGE_MARGIN_M, 0.0)
-        return _plane_target(contact, np.eye(3), top, (-slack, slack, low, high))
+        return _plane_target(contact, np.eye(3), top, (-slack, slack, low, high),
+                             yaw_range=(0.0, 0.0))
     if rung is None:
         raise PlanningError(f"{name} on {limb.surface}: clamp grasps of stringers are not "
                             "modelled; hands grasp rungs")

@@ -271,3 +271,26 @@ def test_a_transition_force_weight_moves_the_body_over_the_feet_before_a_hand_le
     assert carried_weighted < 0.9 * carried_default  # measured: 218 N -> 178 N
     with pytest.raises(PlanningError, match="transition_force_weight"):
         PlannerSettings(transition_force_weight=-1.0)
+
+
+def test_soles_on_a_square_rung_stay_square_to_it(robot):
+    """A mount on an inclined norm ladder with square rungs (29 mm deep steps; the ladder of
+    tasks-v0's seed 1005): free in yaw, the left sole turned on rung 1 and its patch reached
+    4 mm past the step's edge, and the plan failed its checker. Square to the rung, every
+    sole's patch lies on the step."""
+    ladder = ISO.replace(rung_profile="square", rung_depth=0.0292, rung_thickness=0.0292,
+                         angle_deg=77.4, pitch=0.2312, first_rung_height=0.2312,
+                         clear_width=0.586)
+    plan = plan_climb(ladder, jaw_stop_rad=JAW_STOP, target_rung=1,
+                      settings=expert_config("LadderMount-v0").planner,
+                      q_start=robot.half_sitting())
+    assert check_plan(plan, robot).passed
+    centre_x = ladder.rung_center(1)[0]
+    soles = [c for s in plan.stances for c in s.contacts if c.surface == "rung_1"]
+    assert {c.limb for c in soles} == {"right_foot", "left_foot"}
+    for contact in soles:
+        rotation = contact.placement_world[:3, :3]
+        assert abs(np.arctan2(rotation[1, 0], rotation[0, 0])) < 1e-6
+        points = (rotation @ contact.points_in_frame.T).T \
+            + contact.placement_world[:3, 3]
+        assert np.max(np.abs(points[:, 0] - centre_x)) <= ladder.rung_depth / 2

@@ -275,3 +275,37 @@ def test_a_joint_torque_fraction_must_name_a_joint_and_lie_in_0_1(robot, ladder_
     problem.joint_torque_fractions = {"RARM_JOINT5": 0.0}
     with pytest.raises(ControllerError, match=r"RARM_JOINT5.*must be in \(0, 1\]"):
         generate_posture(problem, q_init)
+
+
+# -- 6. a planar contact's yaw range -----------------------------------------------------------
+
+def sole_yaws_on_floor(robot, right_yaw_range):
+    """Both soles on the floor, the right one's yaw within ``right_yaw_range``: the soles'
+    yaws [rad] about the floor's normal from the world's x axis."""
+    q_half = robot.half_sitting()
+    pin.framesForwardKinematics(robot.model, robot.data, q_half)
+    targets = []
+    for side, yaw_range in (("r", right_yaw_range), ("l", None)):
+        y = robot.data.oMf[robot.frame_id(f"{side}_sole")].translation[1]
+        targets.append(ContactTarget(sole_on_plane(f"{side}_foot", side, 1.0), "planar",
+                                     pin.SE3.Identity(),
+                                     rectangle=(-0.02, 0.02, y - 0.02, y + 0.02),
+                                     yaw_range=yaw_range))
+    problem = PostureProblem(robot, targets, q_half.copy())
+    result = generate_posture(problem, q_half)
+    assert result.status == "converged", result.status
+    check_statics(robot, result, problem)
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, result.q)
+    rotations = {side: data.oMf[robot.frame_id(f"{side}_sole")].rotation for side in ("r", "l")}
+    return {side: float(np.arctan2(r[1, 0], r[0, 0])) for side, r in rotations.items()}
+
+
+def test_a_yaw_range_turns_a_planar_sole_into_it(robot):
+    free = sole_yaws_on_floor(robot, None)
+    assert abs(free["r"]) < 1e-3, free  # half-sitting's soles point along x
+    turned = sole_yaws_on_floor(robot, (0.10, 0.15))
+    assert 0.10 - 1e-4 <= turned["r"] <= 0.15 + 1e-4, turned
+    with pytest.raises(ControllerError, match="empty yaw range"):
+        ContactTarget(sole_on_plane("r_foot", "r", 1.0), "planar", pin.SE3.Identity(),
+                      yaw_range=(0.2, 0.1))
