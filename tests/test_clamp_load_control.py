@@ -8,17 +8,16 @@ servos' strain keeps them where it puts them. Both runs hold the same stance, so
 clamps nor the soles may slide, and no servo may reach its torque limit.
 """
 
-import gymnasium as gym
 import numpy as np
 import pytest
+from planned_stance import start_in_stance
 
 import ladder_env  # noqa: F401
 from expert.clamp_load_control import ClampLoadControl
-from expert.climbing_states import HANDS, ClimbContext
+from expert.climbing_states import HANDS
 from expert.controller import Controller
 from expert.planner import plan_climb
 from expert.robot_model import RobotModel
-from ladder_env.initial_posture import planned_qpos
 from models.errors import ControllerError
 from models.hrp2 import GRIPPER_PRESETS
 from models.ladder_spec import FLOOR, ladder_preset
@@ -48,16 +47,8 @@ def both_hands_standing_index(plan) -> int:
 
 def hold_with_shifted_targets(plan, admittance: float) -> dict:
     index = both_hands_standing_index(plan)
-    env = gym.make("LadderMount-v0", gripper="firm", ladder=plan.ladder,
-                   max_episode_steps=100_000)
-    env.reset(seed=0)
+    env, obs, controller, context = start_in_stance("LadderMount-v0", plan, index)
     sim = env.unwrapped
-    stance = plan.stances[index]
-    obs, _ = env.reset(seed=0, options={
-        "initial_qpos": planned_qpos(sim.model, plan.joint_names, stance.q, plan.jaw_stop_rad),
-        "shut_clamps": [HANDS[c.limb] for c in stance.contacts if c.limb in HANDS]})
-    controller = Controller()
-    context = ClimbContext.on_planned_stance(controller, plan, index, obs)
     assert set(context.clamp_loads) == set(HANDS)
     for control in context.clamp_loads.values():
         control.admittance = admittance

@@ -7,16 +7,15 @@ follows, without it (zero admittance) it stays where the servos' strain puts it.
 the same stance, so the contacts must not slide either way.
 """
 
-import gymnasium as gym
 import numpy as np
 import pytest
+from planned_stance import start_in_stance
 
 import ladder_env  # noqa: F401
-from expert.climbing_states import HANDS, ClimbContext
+from expert.climbing_states import HANDS
 from expert.controller import Controller
 from expert.planner import plan_climb
 from expert.sole_load_control import SoleLoadControl
-from ladder_env.initial_posture import planned_qpos
 from models.errors import ControllerError
 from models.hrp2 import GRIPPER_PRESETS
 from models.ladder_spec import ladder_preset
@@ -45,16 +44,8 @@ def on_rung_one_index(plan) -> int:
 
 def hold_with_shifted_targets(plan, admittance: float) -> dict:
     index = on_rung_one_index(plan)
-    env = gym.make("LadderClimb-v0", gripper="firm", ladder=plan.ladder,
-                   max_episode_steps=100_000)
-    env.reset(seed=0)
+    env, obs, controller, context = start_in_stance("LadderClimb-v0", plan, index)
     sim = env.unwrapped
-    stance = plan.stances[index]
-    obs, _ = env.reset(seed=0, options={
-        "initial_qpos": planned_qpos(sim.model, plan.joint_names, stance.q, plan.jaw_stop_rad),
-        "shut_clamps": [HANDS[c.limb] for c in stance.contacts if c.limb in HANDS]})
-    controller = Controller()
-    context = ClimbContext.on_planned_stance(controller, plan, index, obs)
     assert set(context.sole_loads) == {"right_foot", "left_foot"}
     for control in context.sole_loads.values():
         control.admittance = admittance

@@ -8,16 +8,15 @@ control the held clamp turns about its bar until that torque is nearly gone; wit
 reads from the wrist's force sensor is the one MuJoCo's servo exerts (opposite sign).
 """
 
-import gymnasium as gym
 import numpy as np
 import pytest
+from planned_stance import start_in_stance
 
 import ladder_env  # noqa: F401
-from expert.climbing_states import HANDS, ClimbContext
+from expert.climbing_states import HANDS
 from expert.controller import Controller
 from expert.planner import plan_climb
 from expert.wrist_torque_control import WRIST_PITCH_JOINT, WristTorqueControl
-from ladder_env.initial_posture import planned_qpos
 from models.errors import ControllerError
 from models.hrp2 import GRIPPER_PRESETS
 from models.ladder_spec import ladder_preset
@@ -45,16 +44,8 @@ def one_hand_index(plan) -> int:
 
 def hang(plan, rate_per_s: float) -> dict:
     index = one_hand_index(plan)
-    env = gym.make("LadderClimb-v0", gripper="firm", ladder=plan.ladder,
-                   max_episode_steps=100_000)
-    env.reset(seed=0)
+    env, obs, controller, context = start_in_stance("LadderClimb-v0", plan, index)
     sim = env.unwrapped
-    stance = plan.stances[index]
-    obs, _ = env.reset(seed=0, options={
-        "initial_qpos": planned_qpos(sim.model, plan.joint_names, stance.q, plan.jaw_stop_rad),
-        "shut_clamps": [HANDS[c.limb] for c in stance.contacts if c.limb in HANDS]})
-    controller = Controller()
-    context = ClimbContext.on_planned_stance(controller, plan, index, obs)
     (hand, control), = context.wrist_torques.items()
     control.rate = rate_per_s
     servo = sim.model.actuator(WRIST_PITCH_JOINT[HANDS[hand]]).id
