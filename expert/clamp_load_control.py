@@ -4,9 +4,9 @@ Standing, with both clamps shut on one rung, the body closes a chain from the fl
 both arms and the bar. The QP's contact forces are the rigid model's; the position servos
 set the real ones by their strain, and the model's clamps are held where they were when each
 was added, a few millimetres off the real ones. As the body shifts its weight to lift a foot
-the two arms fight through the bar: on LadderMount-v0's 0.50 m preset the right clamp pushed
-the bar 106 N down and 130 N back while the left one held it 294 N up (the plan's 112 N and
-137 N), and the left wrist pitch's servo switched off at its 16 N m.
+the two arms fight through the bar: on LadderMount-v0's 0.50 m preset the bar pushed the right
+clamp 106 N down and 130 N back while it carried the left one 294 N up (the plan: 112 N and
+137 N up), and the left wrist pitch's servo switched off at its 16 N m.
 
 As the sole load control does for a sole's normal (:mod:`expert.sole_load_control`), the
 clamp's contact frees its translation and a high-weight position task holds the model's clamp
