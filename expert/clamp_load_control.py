@@ -25,6 +25,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from expert.contacts import held_contact
 from expert.tasks import FramePositionTask
 from models.errors import ControllerError
 
@@ -52,9 +53,7 @@ class ClampLoadControl:
                  target_force_n: Callable[[dict], np.ndarray | None],
                  admittance_m_per_ns: float, max_offset_m: float,
                  weight: float = 1000.0, stiffness: float = 100.0) -> None:
-        contact = controller.qp.contacts.get(contact_name)
-        if contact is None or contact.kind != "clamp_on_bar":
-            raise ControllerError(f"{contact_name!r} is not a clamp contact of this controller")
+        contact = held_contact(controller, contact_name, "clamp_on_bar", "clamp")
         if not (admittance_m_per_ns >= 0 and max_offset_m >= 0):
             raise ControllerError(f"clamp load control of {contact_name}: admittance "
                                   f"{admittance_m_per_ns} and max offset {max_offset_m} must "

@@ -331,22 +331,33 @@ class ClimbContext:
         contacts = self.controller.qp.contacts
         active = all(foot in contacts and self.surfaces.get(foot) not in GROUND
                      for foot in SOLE_FRAMES)
-        for limb, control in list(self.sole_loads.items()):
-            if not active or contacts.get(limb) is not control.contact:
-                control.release()
-                self.controller.force_controls.remove(control)
-                del self.sole_loads[limb]
+        self._end_controls(self.sole_loads,
+                           lambda limb, control: active and contacts.get(limb) is control.contact)
         if not active:
             return
         for limb in SOLE_FRAMES:
             if limb not in self.sole_loads:
-                control = SoleLoadControl(
+                self._start_control(self.sole_loads, limb, SoleLoadControl(
                     self.controller, limb,
                     measured_force_n=lambda sensed, limb=limb: self.external_force(limb, sensed),
                     target_force_n=lambda sensed, limb=limb: self.sole_load_target(limb, sensed),
-                    admittance_m_per_ns=SOLE_LOAD_ADMITTANCE, max_offset_m=SOLE_LOAD_MAX_OFFSET_M)
-                self.sole_loads[limb] = control
-                self.controller.force_controls.append(control)
+                    admittance_m_per_ns=SOLE_LOAD_ADMITTANCE, max_offset_m=SOLE_LOAD_MAX_OFFSET_M))
+
+    def _start_control(self, controls: dict, limb: str, control) -> None:
+        """Registers a per-limb control in ``controls`` and in the controller's loop."""
+        controls[limb] = control
+        self.controller.force_controls.append(control)
+
+    def _end_controls(self, controls: dict, keep) -> list[tuple[str, object]]:
+        """Releases, and takes out of ``controls`` and the controller's loop, every control
+        for which ``keep(limb, control)`` is false; returns those (limb, control) pairs."""
+        ended = [(limb, control) for limb, control in controls.items()
+                 if not keep(limb, control)]
+        for limb, control in ended:
+            control.release()
+            self.controller.force_controls.remove(control)
+            del controls[limb]
+        return ended
 
     def refresh_clamp_loads(self) -> None:
         """Standing, each clamp held in the QP gets a :class:`ClampLoadControl` (from where the
@@ -356,42 +367,34 @@ class ClimbContext:
         starts again, when the robot no longer stands or its contact leaves the QP."""
         contacts = self.controller.qp.contacts
         standing = self.standing
-        for hand, control in list(self.clamp_loads.items()):
-            if standing and contacts.get(hand) is control.contact:
-                continue
-            control.release()
-            self.controller.force_controls.remove(control)
-            del self.clamp_loads[hand]
-            if contacts.get(hand) is control.contact:
+        ended = self._end_controls(
+            self.clamp_loads,
+            lambda hand, control: standing and contacts.get(hand) is control.contact)
+        for hand, control in ended:
+            if contacts.get(hand) is control.contact:  # still held: its force control again
                 self.grip(hand)
         if not standing:
             return
         for hand in HANDS:
             if hand in contacts and hand not in self.clamp_loads:
                 self.release_grip(hand)
-                control = ClampLoadControl(
+                self._start_control(self.clamp_loads, hand, ClampLoadControl(
                     self.controller, hand,
                     measured_force_n=lambda sensed, hand=hand: self.external_force(hand, sensed),
                     target_force_n=lambda sensed, hand=hand: self.clamp_load_target(hand),
                     admittance_m_per_ns=CLAMP_LOAD_ADMITTANCE,
-                    max_offset_m=CLAMP_LOAD_MAX_OFFSET_M)
-                self.clamp_loads[hand] = control
-                self.controller.force_controls.append(control)
+                    max_offset_m=CLAMP_LOAD_MAX_OFFSET_M))
 
     def refresh_wrist_torques(self) -> None:
         """Each clamp held in the QP gets a :class:`WristTorqueControl` (from where the
         model's clamp is then); a control ends when its contact leaves the QP."""
         contacts = self.controller.qp.contacts
-        for hand, control in list(self.wrist_torques.items()):
-            if contacts.get(hand) is not control.contact:
-                control.release()
-                self.controller.force_controls.remove(control)
-                del self.wrist_torques[hand]
+        self._end_controls(self.wrist_torques,
+                           lambda hand, control: contacts.get(hand) is control.contact)
         for hand, side in HANDS.items():
             if hand in contacts and hand not in self.wrist_torques:
-                control = WristTorqueControl(self.controller, hand, side)
-                self.wrist_torques[hand] = control
-                self.controller.force_controls.append(control)
+                self._start_control(self.wrist_torques, hand,
+                                    WristTorqueControl(self.controller, hand, side))
 
     def clamp_load_target(self, hand: str) -> np.ndarray | None:
         """(3,) [N, world] the force held ``hand``'s clamp should carry now."""

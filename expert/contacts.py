@@ -178,3 +178,12 @@ def turning_about_bar(contact: Contact, axis_point_local: np.ndarray) -> Contact
     turn = np.concatenate([np.cross(c, [0.0, 1.0, 0.0]), [0.0, 1.0, 0.0]])
     contact.free_twists = turn[None, :]
     return contact
+
+
+def held_contact(controller, name: str, kind_prefix: str, what: str) -> Contact:
+    """The contact ``name`` the controller's QP holds, if its kind starts with
+    ``kind_prefix``; else a ControllerError saying it is not a ``what`` contact."""
+    contact = controller.qp.contacts.get(name)
+    if contact is None or not contact.kind.startswith(kind_prefix):
+        raise ControllerError(f"{name!r} is not a {what} contact of this controller")
+    return contact

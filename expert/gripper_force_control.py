@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from expert.contacts import held_contact
 from expert.tasks import FramePositionTask
 from models.errors import ControllerError
 
@@ -48,9 +49,7 @@ class GripperForceControl:
                  stiffness: float = 100.0) -> None:
         if hand not in ("right", "left"):
             raise ControllerError(f"hand must be 'right' or 'left', got {hand!r}")
-        contact = controller.qp.contacts.get(contact_name)
-        if contact is None or contact.kind != "clamp_on_bar":
-            raise ControllerError(f"{contact_name!r} is not a clamp contact of this controller")
+        contact = held_contact(controller, contact_name, "clamp_on_bar", "clamp")
         self.controller = controller
         self.contact = contact
         self.field = f"wrench_{hand}_wrist"

@@ -27,6 +27,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from expert.contacts import held_contact
 from expert.tasks import FramePositionTask
 from models.errors import ControllerError
 
@@ -55,9 +56,7 @@ class SoleLoadControl:
                  target_force_n: Callable[[dict], np.ndarray | None],
                  admittance_m_per_ns: float = 1e-4, max_offset_m: float = 0.02,
                  weight: float = 1000.0, stiffness: float = 100.0) -> None:
-        contact = controller.qp.contacts.get(contact_name)
-        if contact is None or not contact.kind.startswith("sole_"):
-            raise ControllerError(f"{contact_name!r} is not a sole contact of this controller")
+        contact = held_contact(controller, contact_name, "sole_", "sole")
         if not (admittance_m_per_ns >= 0 and max_offset_m >= 0):
             raise ControllerError(f"sole load control of {contact_name}: admittance "
                                   f"{admittance_m_per_ns} and max offset {max_offset_m} must "

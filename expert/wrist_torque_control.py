@@ -6,8 +6,8 @@ the bar's force on the hand times the force's lever about that axis, from the wr
 bar (0.138 m): the plan keeps the force nearly along that lever, but the real force's direction
 follows the servos' strain, not the plan. On LadderMount-v0's 0.50 m ladder, as the right hand
 let go of rung 4, the left clamp's force turned 94 N across its lever and the left wrist
-pitch's servo switched off at its limit; planning the wrists at 40 % of their limits instead
-of 75 % did not change that.
+pitch's servo switched off at its limit. Planning the wrists and shoulder yaws at 50 % of their
+limits instead of 75 % only moved the wrist's servo-off later.
 
 The wrist's torque is read from the wrist's force sensor (the sensor is beyond the joint: the
 torque is the joint's column of the sensor frame's Jacobian times the wrench, both in the sensor
@@ -26,7 +26,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from expert.contacts import turning_about_bar
+from expert.contacts import held_contact, turning_about_bar
 from expert.tasks import FrameOrientationTask
 from models.errors import ControllerError
 
@@ -54,9 +54,7 @@ class WristTorqueControl:
                  weight: float = 100.0, stiffness: float = 100.0) -> None:
         if hand not in WRIST_PITCH_JOINT:
             raise ControllerError(f"hand must be 'right' or 'left', got {hand!r}")
-        contact = controller.qp.contacts.get(contact_name)
-        if contact is None or contact.kind != "clamp_on_bar":
-            raise ControllerError(f"{contact_name!r} is not a clamp contact of this controller")
+        contact = held_contact(controller, contact_name, "clamp_on_bar", "clamp")
         if not (rate_per_s >= 0 and max_turn_rad >= 0 and min_lever_nm > 0):
             raise ControllerError(f"wrist torque control of {contact_name}: rate {rate_per_s} "
                                   f"and max turn {max_turn_rad} must be >= 0, min lever "
