@@ -497,19 +497,23 @@ class TimedState(State):
 class ShiftPosture(TimedState):
     """Moves the core tasks' targets to a planned posture (its joints, its CoM and its waist
     orientation) along a smooth ramp of ``duration_s``, then settles ``settle_s``; the
-    contacts stay held. The soles' planned forces ramp along (the targets of the
-    feet's force feedback, :meth:`ClimbContext.feet_force_feedback`)."""
+    contacts stay held. The contacts' planned forces ramp along, to the posture's own or to
+    ``force_targets`` (limb -> (3,) [N, world]): the targets of the feet's force feedback
+    (:meth:`ClimbContext.feet_force_feedback`) and of the load controls."""
 
     def __init__(self, posture: PlannedStance, duration_s: float = 1.5, settle_s: float = 0.3,
-                 name: str = "shift_posture") -> None:
+                 name: str = "shift_posture",
+                 force_targets: dict[str, np.ndarray] | None = None) -> None:
         self.posture = posture
+        self.force_targets = force_targets
         self.q_target = np.asarray(posture.q, dtype=float)
         self.duration_s, self.settle_s, self.name = duration_s, settle_s, name
 
     def start(self, context: ClimbContext, sensed: dict) -> None:
         super().start(context, sensed)
         self.forces_start = dict(context.planned_forces)
-        self.forces_end = {c.limb: c.forces_world.sum(axis=0) for c in self.posture.contacts}
+        self.forces_end = (dict(self.force_targets) if self.force_targets is not None else
+                           {c.limb: c.forces_world.sum(axis=0) for c in self.posture.contacts})
         self.q_full = self.q_target.copy()  # the joints move, set_target takes a full q
         self.joints = context.robot.body_joint_q
         self.joints_start = context.posture.target.copy()
@@ -1109,6 +1113,20 @@ class SafeHold(State):
         return self.reason
 
 
+def removal_force_targets(after: PlannedStance, limb: str) -> dict[str, np.ndarray]:
+    """limb -> (3,) [N, world]: the forces the shift before ``limb`` leaves asks of the
+    contacts: the stance after the removal's, and none on ``limb``. The transition posture's
+    own forces load the same contacts, but the planner leaves their split free (its force
+    weight is 1e-6), and the load controls make the real robot follow it. On the 0.50 m
+    iso14122 climb the transition before the right hand first leaves rung 4 put 15 N on the
+    right sole and 200 N on the left one (the stance after: 203 N and 251 N); the right sole's
+    real load fell to 30 N, the body hung from the left clamp and sole, and the left shoulder
+    yaw's servo switched off as the right hand left."""
+    forces = {contact.limb: contact.forces_world.sum(axis=0) for contact in after.contacts}
+    forces[limb] = np.zeros(3)
+    return forces
+
+
 def change_states(plan: Plan, index: int) -> list[State]:
     """The states of the change from stance ``index - 1`` to stance ``index`` of ``plan``."""
     if not 1 <= index < len(plan.stances):
@@ -1122,7 +1140,8 @@ def change_states(plan: Plan, index: int) -> list[State]:
                               "(plan it again with this version)")
     limb = change.contact.limb
     if change.kind == "remove":
-        states: list[State] = [ShiftPosture(transition, name=f"shift_to_lift_{limb}"),
+        states: list[State] = [ShiftPosture(transition, name=f"shift_to_lift_{limb}",
+                                            force_targets=removal_force_targets(after, limb)),
                                Unload(limb)]
         if limb in HANDS:
             states.append(OpenClamp(limb))

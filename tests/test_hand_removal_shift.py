@@ -1,0 +1,102 @@
+"""The shift before a hand leaves the ladder (expert.climbing_states.removal_force_targets), in
+MuJoCo.
+
+HRP-2 starts in the expert's plan of LadderClimb-v0's default ladder (iso14122, 0.50 m, firm
+clamps) in the stance before a hand first leaves its rung: both soles on rung 1, both clamps
+on rung 4. The change's first state shifts the body to the transition posture. The sole load
+controls split the soles' real load as the shift's force targets ask: the stance after the
+removal's (the sole under the leaving hand carries its share of the body), not the transition
+posture's own, which the planner leaves free and which here hangs the body from the other
+side's clamp and sole.
+"""
+
+import numpy as np
+import pytest
+from planned_stance import start_in_stance
+
+import ladder_env  # noqa: F401
+from expert.climbing_states import HANDS, ShiftPosture, change_states, removal_force_targets
+from expert.fsm import StateMachine
+from expert.planner import plan_climb
+from expert.policy import expert_config
+from expert.robot_model import RobotModel
+from models.hrp2 import GRIPPER_PRESETS
+from models.ladder_spec import ladder_preset
+
+FEET = ("right_foot", "left_foot")
+
+
+@pytest.fixture(scope="module")
+def plan():
+    return plan_climb(ladder_preset("iso14122"), target_rung=2,
+                      jaw_stop_rad=GRIPPER_PRESETS["firm"].jaw_stop_rad,
+                      settings=expert_config("LadderClimb-v0").planner,
+                      q_start=RobotModel.load().half_sitting())
+
+
+def first_hand_removal_index(plan) -> int:
+    """The first stance a hand leaves the ladder into, both soles on rung 1."""
+    for index in range(1, len(plan.stances)):
+        change = plan.stances[index - 1].stance.change_to(plan.stances[index].stance)
+        stance = plan.stances[index].stance
+        if (change.kind == "remove" and change.contact.limb in HANDS
+                and stance.surface("right_foot") == stance.surface("left_foot") == "rung_1"):
+            return index
+    raise AssertionError("the plan has no hand leaving the ladder with both soles on rung 1")
+
+
+def shift_before_removal(plan, stance_after_targets: bool) -> dict:
+    index = first_hand_removal_index(plan)
+    leaving = plan.stances[index - 1].stance.change_to(plan.stances[index].stance).contact.limb
+    shift = change_states(plan, index)[0]
+    assert isinstance(shift, ShiftPosture) and shift.name == f"shift_to_lift_{leaving}"
+    if not stance_after_targets:  # the transition posture's own forces, as before the fix
+        shift.force_targets = None
+    env, obs, controller, context = start_in_stance("LadderClimb-v0", plan, index - 1)
+    assert set(context.sole_loads) == set(FEET)
+    machine = StateMachine(lambda state, output: None)
+    machine.begin(shift)
+    steps = 0
+    while not machine.finished:
+        sensed = controller.parse(obs)
+        machine.tick(context, sensed, steps * controller.dt)
+        obs, _, terminated, _, info = env.step(controller.step(obs, sensed))
+        assert not terminated, info["failure"]
+        steps += 1
+    sensed = controller.parse(obs)
+    carried = {foot: float(context.external_force(foot, sensed)[2]) for foot in FEET}
+    same_side = f"{leaving.split('_')[0]}_foot"
+    after = {foot: float(plan.stances[index].contact(foot).forces_world.sum(axis=0)[2])
+             for foot in FEET}
+    record = {"leaving": leaving,
+              "share": carried[same_side] / sum(carried.values()),
+              "planned_share": after[same_side] / sum(after.values()),
+              "fallbacks": controller.diagnostics.fallbacks}
+    env.close()
+    return record
+
+
+@pytest.fixture(scope="module")
+def runs(plan):
+    return {"after": shift_before_removal(plan, stance_after_targets=True),
+            "transition": shift_before_removal(plan, stance_after_targets=False)}
+
+
+def test_the_shift_asks_the_stance_afters_forces_with_none_on_the_leaving_limb(plan):
+    index = first_hand_removal_index(plan)
+    after = plan.stances[index]
+    leaving = plan.stances[index - 1].stance.change_to(after.stance).contact.limb
+    targets = removal_force_targets(after, leaving)
+    assert set(targets) == {c.limb for c in after.contacts} | {leaving}
+    assert np.array_equal(targets[leaving], np.zeros(3))
+    for contact in after.contacts:
+        assert np.allclose(targets[contact.limb], contact.forces_world.sum(axis=0))
+
+
+def test_the_sole_under_the_leaving_hand_keeps_its_share_of_the_load(runs):
+    after, transition = runs["after"], runs["transition"]
+    # The real split of the soles' vertical load follows the stance after the removal.
+    assert abs(after["share"] - after["planned_share"]) < 0.1, after
+    # The transition posture's own split unloads that sole: the body hangs from the other side.
+    assert transition["share"] < after["share"] - 0.15, (after, transition)
+    assert after["fallbacks"] == 0
