@@ -1113,16 +1113,24 @@ class SafeHold(State):
         return self.reason
 
 
-def removal_force_targets(after: PlannedStance, limb: str) -> dict[str, np.ndarray]:
-    """limb -> (3,) [N, world]: the forces the shift before ``limb`` leaves asks of the
-    contacts: the stance after the removal's, and none on ``limb``. The transition posture's
-    own forces load the same contacts, but the planner leaves their split free (its force
-    weight is 1e-6), and the load controls make the real robot follow it. On the 0.50 m
-    iso14122 climb the transition before the right hand first leaves rung 4 put 15 N on the
-    right sole and 200 N on the left one (the stance after: 203 N and 251 N); the right sole's
-    real load fell to 30 N, the body hung from the left clamp and sole, and the left shoulder
-    yaw's servo switched off as the right hand left."""
-    forces = {contact.limb: contact.forces_world.sum(axis=0) for contact in after.contacts}
+def removal_force_targets(transition: PlannedStance, after: PlannedStance,
+                          limb: str) -> dict[str, np.ndarray]:
+    """limb -> (3,) [N, world]: the forces the shift into ``transition`` asks of the contacts
+    before ``limb`` leaves: none on ``limb``, the soles' of the stance after the removal, the
+    clamps' of the transition posture. The transition loads the same contacts as the stance
+    after, but the planner leaves its split free (its force weight is 1e-6), and the soles'
+    load controls make the real robot follow it. On the 0.50 m iso14122 climb the transition
+    before the right hand first leaves rung 4 put 15 N on the right sole and 200 N on the left
+    one (the stance after: 203 N and 251 N); the right sole's real load fell to 30 N, the body
+    hung from the left clamp and sole, and the left shoulder yaw's servo switched off as the
+    right hand left. The clamps keep the transition's forces: standing, their load controls
+    follow them, and asked for the stance after's as the right foot left the floor of
+    LadderMount-v0's 0.50 m preset (the left clamp's pull 118 N instead of 65 N), a servo
+    reached its limit."""
+    forces = {contact.limb: contact.forces_world.sum(axis=0) for contact in transition.contacts}
+    for contact in after.contacts:
+        if contact.limb in SOLE_FRAMES:
+            forces[contact.limb] = contact.forces_world.sum(axis=0)
     forces[limb] = np.zeros(3)
     return forces
 
@@ -1141,7 +1149,8 @@ def change_states(plan: Plan, index: int) -> list[State]:
     limb = change.contact.limb
     if change.kind == "remove":
         states: list[State] = [ShiftPosture(transition, name=f"shift_to_lift_{limb}",
-                                            force_targets=removal_force_targets(after, limb)),
+                                            force_targets=removal_force_targets(transition,
+                                                                               after, limb)),
                                Unload(limb)]
         if limb in HANDS:
             states.append(OpenClamp(limb))

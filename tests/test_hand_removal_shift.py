@@ -7,7 +7,8 @@ on rung 4. The change's first state shifts the body to the transition posture. T
 controls split the soles' real load as the shift's force targets ask: the stance after the
 removal's (the sole under the leaving hand carries its share of the body), not the transition
 posture's own, which the planner leaves free and which here hangs the body from the other
-side's clamp and sole.
+side's clamp and sole. (The clamps keep the transition's forces: standing, the mount tests
+measure them.)
 """
 
 import numpy as np
@@ -82,15 +83,18 @@ def runs(plan):
             "transition": shift_before_removal(plan, stance_after_targets=False)}
 
 
-def test_the_shift_asks_the_stance_afters_forces_with_none_on_the_leaving_limb(plan):
+def test_the_shift_asks_the_soles_for_the_stance_afters_forces_none_of_the_leaving_limb(plan):
     index = first_hand_removal_index(plan)
     after = plan.stances[index]
+    transition = after.transition
     leaving = plan.stances[index - 1].stance.change_to(after.stance).contact.limb
-    targets = removal_force_targets(after, leaving)
-    assert set(targets) == {c.limb for c in after.contacts} | {leaving}
+    targets = removal_force_targets(transition, after, leaving)
+    assert set(targets) == {c.limb for c in transition.contacts}
     assert np.array_equal(targets[leaving], np.zeros(3))
     for contact in after.contacts:
-        assert np.allclose(targets[contact.limb], contact.forces_world.sum(axis=0))
+        source = after if contact.limb in FEET else transition
+        assert np.allclose(targets[contact.limb],
+                           source.contact(contact.limb).forces_world.sum(axis=0))
 
 
 def test_the_sole_under_the_leaving_hand_keeps_its_share_of_the_load(runs):
