@@ -527,6 +527,15 @@ class ShiftPosture(TimedState):
         self.com_start = context.com.target.copy()
         self.waist_start = context.waist.target.copy()
         self.com_end, self.waist_end = _posture_com_waist(context, self.q_target)
+        # A held clamp turns about its bar as the plan turns it between postures (the planner
+        # lets a held clamp turn up to planner.HELD_TURN_RAD): held where it was, the arm
+        # cannot take the posture's joints.
+        self.turns = {}
+        for contact in self.posture.contacts:
+            control = context.wrist_torques.get(contact.limb)
+            if control is not None:
+                self.turns[contact.limb] = (control.planned_turn_rad, control.turn_to(
+                    contact.placement_world[:3, :3]))
 
     def run(self, context: ClimbContext, sensed: dict) -> bool:
         self.tick(context)
@@ -538,6 +547,10 @@ class ShiftPosture(TimedState):
         context.planned_forces = {
             limb: (1.0 - a) * self.forces_start.get(limb, force) + a * force
             for limb, force in self.forces_end.items()}
+        for limb, (begin, end) in self.turns.items():
+            control = context.wrist_torques.get(limb)
+            if control is not None:
+                control.planned_turn_rad = begin + a * (end - begin)
         return self.elapsed_s >= self.duration_s + self.settle_s
 
 

@@ -80,6 +80,7 @@ class WristTorqueControl:
         self.turn_sign = 1.0 if axis @ bar_axis >= 0 else -1.0
         self.start = clamp.rotation.copy()
         self.turn_rad = 0.0
+        self.planned_turn_rad = 0.0  # the plan's turn about the bar (ShiftPosture ramps it)
         self.torque_nm = 0.0
         turning_about_bar(contact, np.zeros(3))
         self.task_name = f"{contact_name}_wrist_torque"
@@ -96,7 +97,13 @@ class WristTorqueControl:
         turn = self.turn_rad + self.turn_sign * self.rate * self.torque_nm / along \
             * self.controller.dt
         self.turn_rad = float(np.clip(turn, -self.max_turn, self.max_turn))
-        self.task.set_target(self.start @ pin.exp3(np.array([0.0, self.turn_rad, 0.0])))
+        self.task.set_target(self.start @ pin.exp3(
+            np.array([0.0, self.planned_turn_rad + self.turn_rad, 0.0])))
+
+    def turn_to(self, rotation_world: np.ndarray) -> float:
+        """The turn [rad] about the bar from where the control started to a clamp rotation
+        (a planned placement of this clamp on the same bar)."""
+        return float(pin.log3(self.start.T @ np.asarray(rotation_world))[BAR_AXIS_LOCAL])
 
     def release(self) -> None:
         """Ends the control: its task is removed and the clamp's turn about its bar held again

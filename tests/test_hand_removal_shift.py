@@ -1,5 +1,6 @@
-"""The shift before a hand leaves the ladder (expert.climbing_states.removal_force_targets), in
-MuJoCo.
+"""The first hand change on the ladder, in MuJoCo: the shift before the hand leaves
+(expert.climbing_states.removal_force_targets) and the held clamp turned about its bar as the
+plan turns it (ShiftPosture, expert.wrist_torque_control).
 
 HRP-2 starts in the expert's plan of LadderClimb-v0's default ladder (iso14122, 0.50 m, firm
 clamps) in the stance before a hand first leaves its rung: both soles on rung 1, both clamps
@@ -8,7 +9,9 @@ controls split the soles' real load as the shift's force targets ask: the stance
 removal's (the sole under the leaving hand carries its share of the body), not the transition
 posture's own, which the planner leaves free and which here hangs the body from the other
 side's clamp and sole. (The clamps keep the transition's forces: standing, the mount tests
-measure them.)
+measure them.) Then the whole change of that hand to rung 5 runs: the plan turns the held
+clamp about its bar by about 1 rad between the posture before the hand leaves and the one the
+body holds while it is carried, and the controller turns it along.
 """
 
 import numpy as np
@@ -18,6 +21,7 @@ from planned_stance import start_in_stance
 import ladder_env  # noqa: F401
 from expert.climbing_states import HANDS, ShiftPosture, change_states, removal_force_targets
 from expert.fsm import StateMachine
+from expert.plan_execution import PlanExecution
 from expert.planner import plan_climb
 from expert.policy import expert_config
 from expert.robot_model import RobotModel
@@ -104,3 +108,32 @@ def test_the_sole_under_the_leaving_hand_keeps_its_share_of_the_load(runs):
     # The transition posture's own split unloads that sole: the body hangs from the other side.
     assert transition["share"] < after["share"] - 0.15, (after, transition)
     assert after["fallbacks"] == 0
+
+
+def test_the_first_hand_change_reaches_the_next_rung_within_the_servos_limits(plan):
+    index = first_hand_removal_index(plan)  # the hand leaves; at index + 1 it is added higher
+    after_change = plan.stances[index + 1]
+    leaving = plan.stances[index - 1].stance.change_to(plan.stances[index].stance).contact.limb
+    target_rung = after_change.stance.surface(leaving)
+    held = next(hand for hand in HANDS if hand != leaving)
+    env, obs, _, _ = start_in_stance("LadderClimb-v0", plan, index - 1)
+    execution = PlanExecution(plan, index - 1, index + 1, obs)
+    held_control = execution.context.wrist_torques[held]
+    planned_turn = held_control.turn_to(after_change.transition.contact(held)
+                                        .placement_world[:3, :3])
+    sim = env.unwrapped
+    limit = sim.model.actuator_forcerange[:, 1]
+    body = [sim.model.actuator(i).id for i in range(sim.model.nu)
+            if not sim.model.actuator(i).name.endswith("JOINT6")]  # the jaws aside
+    peak = 0.0
+    while not execution.finished and not execution.failure:
+        obs, _, terminated, _, info = env.step(execution.act(obs))
+        assert not terminated, (info["failure"], info["servo_off_joints"],
+                                execution.machine.current.name)
+        peak = max(peak, float(np.max(np.abs(sim.data.actuator_force[body]) / limit[body])))
+    env.close()
+    assert execution.failure == "", execution.failure
+    assert info["grasping"][leaving] == target_rung and info["grasping"][held], info["grasping"]
+    assert abs(planned_turn) > 0.5  # the change needs the held clamp's turn
+    assert abs(held_control.planned_turn_rad - planned_turn) < 0.01  # ends on the stance after
+    assert peak < 1.0
