@@ -527,11 +527,15 @@ class ShiftPosture(TimedState):
         self.com_start = context.com.target.copy()
         self.waist_start = context.waist.target.copy()
         self.com_end, self.waist_end = _posture_com_waist(context, self.q_target)
-        # A held clamp turns about its bar as the plan turns it between postures (the planner
-        # lets a held clamp turn up to planner.HELD_TURN_RAD): held where it was, the arm
-        # cannot take the posture's joints.
+        # With a sole on a rung a held clamp turns about its bar as the plan turns it between
+        # postures (the planner lets a held clamp turn up to planner.HELD_TURN_RAD): held where
+        # it was, the arm cannot take the posture's joints. Before, it stays held: there the
+        # plan swings a clamp 1 rad and back between consecutive postures of the mount, and
+        # following it on LadderMount-v0's 0.50 m preset drove the left wrist pitch to its
+        # limit as the right foot left the floor, and the head pitch in its transfer.
+        on_rungs = any(context.surfaces.get(foot, FLOOR) not in GROUND for foot in SOLE_FRAMES)
         self.turns = {}
-        for contact in self.posture.contacts:
+        for contact in self.posture.contacts if on_rungs else ():
             control = context.wrist_torques.get(contact.limb)
             if control is not None:
                 self.turns[contact.limb] = (control.planned_turn_rad, control.turn_to(
@@ -1026,8 +1030,7 @@ class ShutClamp(TimedState):
 
     def run(self, context: ClimbContext, sensed: dict) -> bool:
         self.tick(context)
-        if context.standing:
-            self.give_way(context, sensed)
+        self.give_way(context, sensed)
         if self.elapsed_s < self.wait_s:
             return False
         jaw = sensed_jaw_rad(context, sensed, self.limb)
@@ -1039,7 +1042,10 @@ class ShutClamp(TimedState):
 
     def give_way(self, context: ClimbContext, sensed: dict) -> None:
         """The shutting clamp's position target moves with the force the world exerts on it
-        (an admittance, as ForceAdmittance's towards zero): it settles on the bar."""
+        (an admittance, as ForceAdmittance's towards zero): it settles on the bar. On the
+        ladder too: on the 0.60 m climb the right clamp shutting on rung 5 pushed the body
+        off the ladder, the left clamp's pull rose from 265 N to 367 N and its shoulder yaw's
+        servo switched off."""
         if self.limb in context.limb_tasks:
             position, _ = context.limb_tasks[self.limb]
             position.set_target(position.target + FORCE_ADMITTANCE_M_PER_NS
