@@ -204,6 +204,11 @@ class ClimbContext:
         """Both soles on the ground (the floor or the landing), whatever the hands hold."""
         return all(self.surfaces.get(foot) in GROUND for foot in SOLE_FRAMES)
 
+    @property
+    def sole_on_rungs(self) -> bool:
+        """A sole held on a rung (a sole being carried counts as on the ground)."""
+        return any(self.surfaces.get(foot, FLOOR) not in GROUND for foot in SOLE_FRAMES)
+
     def apply_support_mode(self) -> None:
         """The core tasks' weights and the compliance compensation (paper III-B) for the
         support: standing, the CoM (stiff) and the waist compensated, as on the floor
@@ -533,13 +538,10 @@ class ShiftPosture(TimedState):
         # plan swings a clamp 1 rad and back between consecutive postures of the mount, and
         # following it on LadderMount-v0's 0.50 m preset drove the left wrist pitch to its
         # limit as the right foot left the floor, and the head pitch in its transfer.
-        on_rungs = any(context.surfaces.get(foot, FLOOR) not in GROUND for foot in SOLE_FRAMES)
-        self.turns = {}
-        for contact in self.posture.contacts if on_rungs else ():
-            control = context.wrist_torques.get(contact.limb)
-            if control is not None:
-                self.turns[contact.limb] = (control.planned_turn_rad, control.turn_to(
-                    contact.placement_world[:3, :3]))
+        self.turns = [(control, control.planned_turn_rad,
+                       control.turn_to(contact.placement_world[:3, :3]))
+                      for contact in (self.posture.contacts if context.sole_on_rungs else ())
+                      if (control := context.wrist_torques.get(contact.limb)) is not None]
 
     def run(self, context: ClimbContext, sensed: dict) -> bool:
         self.tick(context)
@@ -551,10 +553,8 @@ class ShiftPosture(TimedState):
         context.planned_forces = {
             limb: (1.0 - a) * self.forces_start.get(limb, force) + a * force
             for limb, force in self.forces_end.items()}
-        for limb, (begin, end) in self.turns.items():
-            control = context.wrist_torques.get(limb)
-            if control is not None:
-                control.planned_turn_rad = begin + a * (end - begin)
+        for control, begin, end in self.turns:  # a control released meanwhile is inert
+            control.planned_turn_rad = begin + a * (end - begin)
         return self.elapsed_s >= self.duration_s + self.settle_s
 
 
