@@ -692,6 +692,7 @@ class OpenClamp(TimedState):
 
 FOOT_LIFT_M = 0.04  # a sole leaves its surface, and crosses over a rung, this high above it
 FOOT_CLEARANCE_M = 0.03  # a sole's front passes this far behind a rung's back face
+FOOT_SWING_CLEARANCE_M = 0.035  # a rising sole's side stays this far inside a stringer [m]
 # A clamp leaves, and approaches, its bar from this far behind it: past the wide-open lip
 # (about 7.5 cm from the bar's axis in the cavity to clear of the lip's tip, plus a margin);
 # 16 cm left the arm of a standing robot, which must lean on its other hand, no reach.
@@ -746,11 +747,17 @@ def foot_waypoints(ladder: LadderSpec, here: np.ndarray, source: str, target: Pl
                    ) -> list[np.ndarray]:
     """A sole's path from ``here`` (its site, on ``source``) to above ``target``: lifted and
     drawn back until its front clears the source rung, raised behind the target rung to
-    FOOT_LIFT_M above the target, then carried forward over the rung."""
+    FOOT_LIFT_M above the target, then carried forward over the rung; until then its side
+    stays FOOT_SWING_CLEARANCE_M inside the stringers."""
     end = target.placement_world[:3, 3] + approach_offset(target.limb, target.placement_world)
     clear_x = min(here[0], sole_clear_x(ladder, source), sole_clear_x(ladder, target.surface))
-    lifted = np.array([clear_x, here[1], here[2] + FOOT_LIFT_M])
-    behind = np.array([clear_x, end[1], max(end[2], lifted[2])])
+    # Raised between the stringers with room to spare: the lifted leg swings outwards (on the
+    # 0.50 m iso14122 ladder the right sole rose 15 mm outside its path, caught the stringer,
+    # 10 mm away in its stance on the rung, and stuck there below rung 2).
+    swing_y = max(ladder.clear_width / 2 - hrp2_spec.SOLE_HALF_WIDTH_M - FOOT_SWING_CLEARANCE_M,
+                  0.0)
+    lifted = np.array([clear_x, np.clip(here[1], -swing_y, swing_y), here[2] + FOOT_LIFT_M])
+    behind = np.array([clear_x, np.clip(end[1], -swing_y, swing_y), max(end[2], lifted[2])])
     return [here, lifted, behind, end]
 
 

@@ -195,11 +195,13 @@ class InfeasibilityReport:
                 f"{self.status}")
 
 
-def held_target(target: ContactTarget, frame_placement: pin.SE3) -> ContactTarget:
+def held_target(target: ContactTarget, frame_placement: pin.SE3, turn_weight: float = 0.0
+                ) -> ContactTarget:
     """``target`` held where a stance before put its frame (``frame_placement``, world): a
     contact on a bar keeps its place along the bar but may still turn about it by up to
     ``HELD_TURN_RAD`` (a clamp or a sole rocks on a round rung; the cylindrical model with its
-    slide range shut); any other contact is fixed (6 constraints)."""
+    slide range shut), a clamp's turn costing ``turn_weight`` per rad^2 (from
+    ``PostureWeights.held_turn``); any other contact is fixed (6 constraints)."""
     if target.model != "cylindrical":
         return ContactTarget(target.contact, "fixed", frame_placement)
     point = frame_placement.act(target.point_in_frame)
@@ -209,7 +211,7 @@ def held_target(target: ContactTarget, frame_placement: pin.SE3) -> ContactTarge
     # A clamp turns about its bar from where it was (a new grasp's bounds were its own).
     reference = frame_placement.rotation @ normal_to_bar_in_frame(target)
     return replace(target, slide_range=(along, along), turn_range=(-HELD_TURN_RAD, HELD_TURN_RAD),
-                   turn_reference=reference)
+                   turn_reference=reference, turn_weight=turn_weight)
 
 
 class _Context:
@@ -276,7 +278,8 @@ class _Context:
         problem.joint_torque_fractions = dict(self.settings.joint_torque_fractions)
         for index, (limb, target) in enumerate(zip(stance.contacts, problem.contacts)):
             if fixed and limb.limb in fixed:
-                problem.contacts[index] = held_target(target, fixed[limb.limb])
+                problem.contacts[index] = held_target(target, fixed[limb.limb],
+                                                      problem.weights.held_turn)
         return problem
 
     def mirror_partner(self, q: np.ndarray, stance: Stance, added: LimbContact

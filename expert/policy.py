@@ -34,8 +34,9 @@ ALLOWED_DIRECTIONS = ("up", "down")
 EXPERT_PLANNING_BUDGET = 5000  # SQP iterations per plan
 # Part of every PlanCache key: bump it when a code change alters the plans for the same
 # inputs, so that plans cached on disk by an older version are not reused (2: the soles on the
-# rungs stand nearly under the clamps, models.stance_geometry.climbing_foot_half_spacing).
-PLAN_REVISION = 2
+# rungs stand nearly under the clamps, models.stance_geometry.climbing_foot_half_spacing; 3: a
+# held clamp's turn about its bar costs PostureWeights.held_turn).
+PLAN_REVISION = 3
 STANDING_COM_CENTERING = 1000.0  # per m^2 (the planner's default: 100)
 
 

@@ -111,6 +111,9 @@ class ContactTarget:
             ``turn_reference``, or None (free to turn).
         turn_reference: cylindrical only: (3,) world direction, normal to the bar, that the
             frame's first axis normal to ``bar_axis_in_frame`` points along at turn 0.
+        turn_weight: cylindrical with a ``turn_range`` only: cost per rad^2 of the turn from
+            ``turn_reference`` (a held clamp drawn back to where it was held, not swung to the
+            range's bound and back between consecutive postures).
         carries_force: False for a contact placed but not loaded (its forces held at 0): the
             limb about to leave, or just touching down, in a transition posture.
     """
@@ -125,6 +128,7 @@ class ContactTarget:
     bar_axis_in_frame: np.ndarray = field(default_factory=lambda: np.array([0.0, 1.0, 0.0]))
     turn_range: tuple[float, float] | None = None
     turn_reference: np.ndarray = field(default_factory=lambda: np.array([1.0, 0.0, 0.0]))
+    turn_weight: float = 0.0
     carries_force: bool = True
 
     def __post_init__(self) -> None:
@@ -145,6 +149,12 @@ class ContactTarget:
         if self.yaw_range is not None and not self.yaw_range[0] <= self.yaw_range[1]:
             raise ControllerError(f"contact {self.contact.name}: empty yaw range "
                                   f"{self.yaw_range}")
+        if not self.turn_weight >= 0.0:
+            raise ControllerError(f"contact {self.contact.name}: turn_weight "
+                                  f"{self.turn_weight} must be >= 0")
+        if self.turn_weight > 0.0 and (self.model != "cylindrical" or self.turn_range is None):
+            raise ControllerError(f"contact {self.contact.name}: a turn_weight needs the "
+                                  f"cylindrical model with a turn_range")
 
 
 @dataclass(frozen=True)
@@ -164,7 +174,9 @@ class PostureWeights:
     per m^2/rad^2 of contact error while the contacts are far (penalty mode); com_centering:
     per m^2 of horizontal distance between the CoM and the mean of the
     ``PostureProblem.com_over_frames`` (a standing robot's CoM kept over its feet: the rigid
-    model stands at the edge of its soles, the compliant robot then tips over)."""
+    model stands at the edge of its soles, the compliant robot then tips over); held_turn:
+    per rad^2 of a held clamp's turn about its bar from where it was held (the planner's
+    ``held_target`` puts it on the target's ``turn_weight``)."""
 
     posture: float = 1.0
     base: float = 1e-3
@@ -173,6 +185,7 @@ class PostureWeights:
     damping: float = 1e-3
     contact_penalty: float = 1e4
     com_centering: float = 100.0
+    held_turn: float = 10.0
 
 
 @dataclass
@@ -329,6 +342,15 @@ def _contact_rows(robot: RobotModel, target: ContactTarget) -> _Rows:
                  np.array(upper, dtype=float))
 
 
+def _turn_terms(robot: RobotModel, target: ContactTarget) -> tuple[float, np.ndarray]:
+    """A cylindrical target's turn about its bar [rad] and its (nv,) Jacobian row, at the
+    robot's current kinematics."""
+    frame = robot.frame_id(target.contact.frame)
+    rotation = robot.data.oMf[frame].rotation
+    row = target.placement.rotation[:, 0] @ _frame_jacobian_world(robot, frame)[3:]
+    return turn_about_bar(target, rotation), row
+
+
 def normal_to_bar_in_frame(target: ContactTarget) -> np.ndarray:
     """The frame's first unit axis (x, else z) normal to ``bar_axis_in_frame``."""
     for axis in (np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, 1.0])):
@@ -423,7 +445,8 @@ def jaw_motor_torque(contact: Contact, lam: np.ndarray) -> float:
 
 def posture_cost(problem: PostureProblem, q: np.ndarray, lambdas: dict[str, np.ndarray]) -> float:
     """The generator's cost at (q, lambda): w_q ||q - q_ref||^2 (w_base on the free flyer)
-    + w_f ||lambda||^2 + w_t sum over the clamps' jaw points of (M . (r_p x F_p))^2; the same
+    + w_f ||lambda||^2 + w_t sum over the clamps' jaw points of (M . (r_p x F_p))^2 + each
+    contact's turn_weight times its turn about its bar squared (+ the CoM centering); the same
     terms the SQP's Hessian holds (without the Levenberg damping), so costs of one problem
     compare across solutions."""
     w = problem.weights
@@ -435,9 +458,14 @@ def posture_cost(problem: PostureProblem, q: np.ndarray, lambdas: dict[str, np.n
         if target.contact.kind == "clamp_on_bar" and w.clamp_torque > 0:
             torques = _jaw_torque_rows(target.contact) @ lam
             cost += w.clamp_torque * float(torques @ torques)
-    if problem.com_over_frames and w.com_centering > 0:
-        robot = problem.robot
+    robot = problem.robot
+    turning = [target for target in problem.contacts if target.turn_weight > 0]
+    if turning or (problem.com_over_frames and w.com_centering > 0):
         _update_kinematics(robot, q)
+    for target in turning:
+        turn, _ = _turn_terms(robot, target)
+        cost += target.turn_weight * turn ** 2
+    if problem.com_over_frames and w.com_centering > 0:
         offset, _ = _com_offset_terms(problem)
         cost += w.com_centering * float(offset @ offset)
     return cost
@@ -628,6 +656,11 @@ def _stance_block(problem: PostureProblem, q: np.ndarray, lam: np.ndarray,
         offset, jacobian = _com_offset_terms(problem)
         H[:nv, :nv] += w.com_centering * jacobian.T @ jacobian
         g[:nv] += w.com_centering * jacobian.T @ offset
+    for target in targets:
+        if target.turn_weight > 0:
+            turn, row = _turn_terms(robot, target)
+            H[:nv, :nv] += target.turn_weight * np.outer(row, row)
+            g[:nv] += target.turn_weight * turn * row
     start = nv
     for target in targets:
         size = target.contact.n_lambda

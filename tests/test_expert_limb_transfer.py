@@ -21,6 +21,7 @@ from expert.fsm import DONE
 from expert.plan_execution import PlanExecution
 from expert.planner import plan_climb
 from expert.policy import expert_config
+from expert.robot_model import RobotModel
 from ladder_env.initial_posture import planned_qpos
 from models.hrp2 import GRIPPER_PRESETS
 from models.ladder_spec import ladder_preset
@@ -104,7 +105,8 @@ def runs(plan):
 def hand_change():
     # The plan as the expert makes it (its standing postures and grasp strategies).
     plan = plan_climb(ladder_preset("iso14122"), jaw_stop_rad=GRIPPER_PRESETS["firm"].jaw_stop_rad,
-                      target_rung=2, settings=expert_config("LadderClimb-v0").planner)
+                      target_rung=2, settings=expert_config("LadderClimb-v0").planner,
+                      q_start=RobotModel.load().half_sitting())
     return transfer(plan, compensation=True, limb="right_hand", source="rung_4",
                     target="rung_5")
 

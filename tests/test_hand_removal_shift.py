@@ -10,8 +10,9 @@ removal's (the sole under the leaving hand carries its share of the body), not t
 posture's own, which the planner leaves free and which here hangs the body from the other
 side's clamp and sole. (The clamps keep the transition's forces: standing, the mount tests
 measure them.) Then the whole change of that hand to rung 5 runs: the plan turns the held
-clamp about its bar by about 1 rad between the posture before the hand leaves and the one the
-body holds while it is carried, and the controller turns it along.
+clamp about its bar by about 0.4 rad between the posture before the hand leaves and the one the
+body holds while it is carried (1.2 rad before the planner's held-turn cost), and the
+controller turns it along.
 """
 
 import numpy as np
@@ -105,8 +106,9 @@ def test_the_sole_under_the_leaving_hand_keeps_its_share_of_the_load(runs):
     after, transition = runs["after"], runs["transition"]
     # The real split of the soles' vertical load follows the stance after the removal.
     assert abs(after["share"] - after["planned_share"]) < 0.1, after
-    # The transition posture's own split unloads that sole: the body hangs from the other side.
-    assert transition["share"] < after["share"] - 0.15, (after, transition)
+    # The transition posture's own split unloads that sole: the body hangs from the other side
+    # (measured: 0.42 against 0.34; 0.45 against 0.14 before the planner's held-turn cost).
+    assert transition["share"] < after["share"] - 0.05, (after, transition)
     assert after["fallbacks"] == 0
 
 
@@ -120,20 +122,25 @@ def test_the_first_hand_change_reaches_the_next_rung_within_the_servos_limits(pl
     execution = PlanExecution(plan, index - 1, index + 1, obs)
     held_control = execution.context.wrist_torques[held]
     planned_turn = held_control.turn_to(after_change.transition.contact(held)
-                                        .placement_world[:3, :3])
+                                        .placement_world[:3, :3])  # while the hand is carried
+    final_turn = held_control.turn_to(after_change.contact(held).placement_world[:3, :3])
     sim = env.unwrapped
     limit = sim.model.actuator_forcerange[:, 1]
     body = [sim.model.actuator(i).id for i in range(sim.model.nu)
             if not sim.model.actuator(i).name.endswith("JOINT6")]  # the jaws aside
-    peak = 0.0
+    peak = followed = 0.0
     while not execution.finished and not execution.failure:
         obs, _, terminated, _, info = env.step(execution.act(obs))
+        followed = max(followed, abs(held_control.planned_turn_rad))
         assert not terminated, (info["failure"], info["servo_off_joints"],
                                 execution.machine.current.name)
         peak = max(peak, float(np.max(np.abs(sim.data.actuator_force[body]) / limit[body])))
     env.close()
+    print(f"the held clamp's planned turn {planned_turn:+.2f} rad, the body servos' peak "
+          f"{peak:.2f} of their limits")
     assert execution.failure == "", execution.failure
     assert info["grasping"][leaving] == target_rung and info["grasping"][held], info["grasping"]
-    assert abs(planned_turn) > 0.5  # the change needs the held clamp's turn
-    assert abs(held_control.planned_turn_rad - planned_turn) < 0.01  # ends on the stance after
+    assert abs(planned_turn) > 0.25  # the change needs the held clamp's turn
+    assert followed > abs(planned_turn) - 0.01  # turned as the plan turns it
+    assert abs(held_control.planned_turn_rad - final_turn) < 0.01  # ends on the stance after
     assert peak < 1.0

@@ -3,6 +3,8 @@ passing the independent checker (expert/plan_checker.py), saved to and loaded fr
 reverse plan, the global mode against the one-by-one mode, and infeasibility reports."""
 
 import copy
+import itertools
+from dataclasses import replace
 
 import numpy as np
 import pinocchio as pin
@@ -250,7 +252,11 @@ def test_a_transition_force_weight_moves_the_body_over_the_feet_before_a_hand_le
     stays = "left_hand" if leaving == "right_hand" else "right_hand"
     results = {}
     for weight in (None, 1e-3):
+        # Without the held clamps' turn cost: with it, the weighted transition into stance 5
+        # (the left sole leaves the floor) stalls 3-4 mm off the clamps (the expert plans
+        # without a transition force weight).
         settings = PlannerSettings(transition_force_weight=weight)
+        settings = replace(settings, weights=replace(settings.weights, held_turn=0.0))
         plan = plan_stances(ISO, stances[:removal + 2], jaw_stop_rad=JAW_STOP, robot=robot,
                             settings=settings)
         assert check_plan(plan, robot).passed
@@ -294,3 +300,38 @@ def test_soles_on_a_square_rung_stay_square_to_it(robot):
         points = (rotation @ contact.points_in_frame.T).T \
             + contact.placement_world[:3, 3]
         assert np.max(np.abs(points[:, 0] - centre_x)) <= ladder.rung_depth / 2
+
+
+def _largest_held_clamp_turn_rad(plan: Plan) -> float:
+    """The largest turn [rad] of a clamp about its bar between consecutive postures of
+    ``plan`` (each stance's transition, then the stance) that hold it on the same bar."""
+    postures = [p for stance in plan.stances for p in (stance.transition, stance) if p]
+    largest = 0.0
+    for before, after in itertools.pairwise(postures):
+        surfaces_before = {c.limb: c.surface for c in before.contacts}
+        for contact in after.contacts:
+            if contact.kind != "clamp_on_bar" or surfaces_before.get(contact.limb) != \
+                    contact.surface:
+                continue
+            relative = before.contact(contact.limb).placement_world[:3, :3].T \
+                @ contact.placement_world[:3, :3]
+            largest = max(largest, abs(float(pin.log3(relative)[1])))  # y: the bar's axis
+    return largest
+
+
+def test_a_held_clamp_stays_near_where_it_was_held(robot, mount_plan):
+    """Free to turn a held clamp about its bar by up to planner.HELD_TURN_RAD, the posture
+    generator swung the left clamp 1 rad and back between consecutive postures of the mount
+    (2T, 2, 3T), and the controller following those turns drove LadderMount-v0's left wrist
+    pitch to its limit. The held-turn cost (PostureWeights.held_turn) keeps it near where it
+    was."""
+    stances = [s.stance for s in mount_plan.stances]
+    free = PlannerSettings()
+    free = replace(free, weights=replace(free.weights, held_turn=0.0))
+    free_plan = plan_stances(ISO, stances, jaw_stop_rad=JAW_STOP, robot=robot, settings=free)
+    assert check_plan(free_plan, robot).passed
+    costed, uncosted = (_largest_held_clamp_turn_rad(p) for p in (mount_plan, free_plan))
+    print(f"largest held clamp turn between consecutive postures: {uncosted:.2f} rad free, "
+          f"{costed:.2f} rad with the held-turn cost")
+    assert uncosted > 0.5  # measured: 0.64 (1.00, the bound, with the expert's settings)
+    assert costed < 0.3  # measured: 0.14

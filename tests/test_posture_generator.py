@@ -241,6 +241,10 @@ def test_bad_input_raises(robot):
         ContactTarget(contact, "hinged", pin.SE3.Identity())
     with pytest.raises(ControllerError):
         generate_posture(PostureProblem(robot, [], robot.half_sitting()), robot.half_sitting())
+    with pytest.raises(ControllerError, match="turn_weight -1.0 must be >= 0"):
+        ContactTarget(contact, "planar", pin.SE3.Identity(), turn_weight=-1.0)
+    with pytest.raises(ControllerError, match="turn_weight needs the cylindrical model"):
+        ContactTarget(contact, "planar", pin.SE3.Identity(), turn_weight=1.0)
 
 
 # -- 5. a joint's own torque fraction --------------------------------------------------------
