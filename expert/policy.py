@@ -38,17 +38,24 @@ EXPERT_PLANNING_BUDGET = 5000  # SQP iterations per plan
 # held clamp's turn about its bar costs PostureWeights.held_turn).
 PLAN_REVISION = 3
 STANDING_COM_CENTERING = 1000.0  # per m^2 (the planner's default: 100)
+# per rad^2 of a held clamp's turn about its bar (the planner's default: 0, free within
+# planner.HELD_TURN_RAD). Free, the posture generator swung the mount's left clamp 1 rad and
+# back between consecutive postures and turned it 1.36 rad as the right hand first left the
+# ladder; following such turns drove wrist servos to their limits.
+HELD_TURN_WEIGHT = 10.0
 
 
 def _climbing_planner() -> PlannerSettings:
     """The planner as the expert runs it: standing postures with the CoM drawn hard over the
-    soles (the compliant robot leans on its clamps less), clamps grasped from the floor
+    soles (the compliant robot leans on its clamps less), held clamps kept near where they
+    were held (HELD_TURN_WEIGHT), clamps grasped from the floor
     anywhere on their side of the rung first (the widest grasp twists the chest least: the
     model's clamp lies in its forearm's plane, and the shoulder roll keeps each elbow at least
     0.237 m from the chest's mid-plane), within the expert's planning budget."""
     defaults = PlannerSettings()
     return PlannerSettings(
-        weights=replace(defaults.weights, com_centering=STANDING_COM_CENTERING),
+        weights=replace(defaults.weights, com_centering=STANDING_COM_CENTERING,
+                        held_turn=HELD_TURN_WEIGHT),
         strategies=tuple(sorted(defaults.strategies,
                                 key=lambda strategy: strategy.standing_hand_band is not None)),
         max_total_iterations=EXPERT_PLANNING_BUDGET)

@@ -185,7 +185,7 @@ class PostureWeights:
     damping: float = 1e-3
     contact_penalty: float = 1e4
     com_centering: float = 100.0
-    held_turn: float = 10.0
+    held_turn: float = 0.0
 
 
 @dataclass

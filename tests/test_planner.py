@@ -252,11 +252,7 @@ def test_a_transition_force_weight_moves_the_body_over_the_feet_before_a_hand_le
     stays = "left_hand" if leaving == "right_hand" else "right_hand"
     results = {}
     for weight in (None, 1e-3):
-        # Without the held clamps' turn cost: with it, the weighted transition into stance 5
-        # (the left sole leaves the floor) stalls 3-4 mm off the clamps (the expert plans
-        # without a transition force weight).
         settings = PlannerSettings(transition_force_weight=weight)
-        settings = replace(settings, weights=replace(settings.weights, held_turn=0.0))
         plan = plan_stances(ISO, stances[:removal + 2], jaw_stop_rad=JAW_STOP, robot=robot,
                             settings=settings)
         assert check_plan(plan, robot).passed
@@ -319,19 +315,25 @@ def _largest_held_clamp_turn_rad(plan: Plan) -> float:
     return largest
 
 
-def test_a_held_clamp_stays_near_where_it_was_held(robot, mount_plan):
+def test_a_held_clamp_stays_near_where_it_was_held(robot):
     """Free to turn a held clamp about its bar by up to planner.HELD_TURN_RAD, the posture
-    generator swung the left clamp 1 rad and back between consecutive postures of the mount
-    (2T, 2, 3T), and the controller following those turns drove LadderMount-v0's left wrist
-    pitch to its limit. The held-turn cost (PostureWeights.held_turn) keeps it near where it
-    was."""
-    stances = [s.stance for s in mount_plan.stances]
-    free = PlannerSettings()
-    free = replace(free, weights=replace(free.weights, held_turn=0.0))
-    free_plan = plan_stances(ISO, stances, jaw_stop_rad=JAW_STOP, robot=robot, settings=free)
-    assert check_plan(free_plan, robot).passed
-    costed, uncosted = (_largest_held_clamp_turn_rad(p) for p in (mount_plan, free_plan))
-    print(f"largest held clamp turn between consecutive postures: {uncosted:.2f} rad free, "
-          f"{costed:.2f} rad with the held-turn cost")
-    assert uncosted > 0.5  # measured: 0.64 (1.00, the bound, with the expert's settings)
-    assert costed < 0.3  # measured: 0.14
+    generator swung the mount's left clamp 1 rad and back between consecutive postures (2T,
+    2, 3T), and the controller following those turns drove LadderMount-v0's left wrist pitch
+    to its limit. The expert's held-turn cost (PostureWeights.held_turn) keeps it near where
+    it was. (With it, PlannerSettings' default weights plus a transition force weight of
+    1e-3 stalled 3-4 mm off the clamps in the transition as the left sole leaves the floor,
+    and the default climb to rung 4 in a transition, hence not the planner's default.)"""
+    stances = climbing_sequence(ISO, target_rung=4)[:6]
+    costed = expert_config("LadderMount-v0").planner
+    free = replace(costed, weights=replace(costed.weights, held_turn=0.0))
+    turns = {}
+    for name, settings in (("costed", costed), ("free", free)):
+        plan = plan_stances(ISO, stances, jaw_stop_rad=JAW_STOP, robot=robot, settings=settings,
+                            q_start=robot.half_sitting())
+        assert check_plan(plan, robot).passed
+        turns[name] = _largest_held_clamp_turn_rad(plan)
+    print(f"largest held clamp turn between consecutive postures: {turns['free']:.2f} rad "
+          f"free, {turns['costed']:.2f} rad with the held-turn cost")
+    assert costed.weights.held_turn > 0
+    assert turns["free"] > 0.8  # measured: 1.00 (the bound)
+    assert turns["costed"] < 0.4  # measured: 0.23
