@@ -19,6 +19,7 @@ import ladder_env  # noqa: F401
 from expert.climbing_states import HANDS, change_states
 from expert.fsm import DONE
 from expert.plan_execution import PlanExecution
+from expert.plan_process import plan_climb_in_fresh_process
 from expert.planner import plan_climb
 from expert.policy import expert_config
 from expert.robot_model import RobotModel
@@ -103,10 +104,13 @@ def runs(plan):
 
 @pytest.fixture(scope="module")
 def hand_change():
-    # The plan as the expert makes it (its standing postures and grasp strategies).
-    plan = plan_climb(ladder_preset("iso14122"), jaw_stop_rad=GRIPPER_PRESETS["firm"].jaw_stop_rad,
-                      target_rung=2, settings=expert_config("LadderClimb-v0").planner,
-                      q_start=RobotModel.load().half_sitting())
+    # The plan as the expert makes it (its standing postures, grasp strategies and held-turn
+    # cost, from half-sitting, in a fresh process: in this one the SQP's path would depend on
+    # the tests run before, and in clean-clone CI the plan failed where alone it succeeds).
+    plan = plan_climb_in_fresh_process(
+        ladder=ladder_preset("iso14122"), jaw_stop_rad=GRIPPER_PRESETS["firm"].jaw_stop_rad,
+        target_rung=2, settings=expert_config("LadderClimb-v0").planner,
+        q_start=RobotModel.load().half_sitting())
     return transfer(plan, compensation=True, limb="right_hand", source="rung_4",
                     target="rung_5")
 

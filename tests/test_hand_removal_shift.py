@@ -23,7 +23,7 @@ import ladder_env  # noqa: F401
 from expert.climbing_states import HANDS, ShiftPosture, change_states, removal_force_targets
 from expert.fsm import StateMachine
 from expert.plan_execution import PlanExecution
-from expert.planner import plan_climb
+from expert.plan_process import plan_climb_in_fresh_process
 from expert.policy import expert_config
 from expert.robot_model import RobotModel
 from models.hrp2 import GRIPPER_PRESETS
@@ -34,10 +34,13 @@ FEET = ("right_foot", "left_foot")
 
 @pytest.fixture(scope="module")
 def plan():
-    return plan_climb(ladder_preset("iso14122"), target_rung=2,
-                      jaw_stop_rad=GRIPPER_PRESETS["firm"].jaw_stop_rad,
-                      settings=expert_config("LadderClimb-v0").planner,
-                      q_start=RobotModel.load().half_sitting())
+    # In a fresh process, as the expert plans: in this one the SQP's path would depend on the
+    # tests run before (in clean-clone CI this plan failed where alone it succeeds).
+    return plan_climb_in_fresh_process(
+        ladder=ladder_preset("iso14122"), target_rung=2,
+        jaw_stop_rad=GRIPPER_PRESETS["firm"].jaw_stop_rad,
+        settings=expert_config("LadderClimb-v0").planner,
+        q_start=RobotModel.load().half_sitting())
 
 
 def first_hand_removal_index(plan) -> int:
