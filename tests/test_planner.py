@@ -304,9 +304,8 @@ def _largest_held_clamp_turn_rad(plan: Plan) -> float:
     postures = [p for stance in plan.stances for p in (stance.transition, stance) if p]
     largest = 0.0
     for before, after in itertools.pairwise(postures):
-        surfaces_before = {c.limb: c.surface for c in before.contacts}
         for contact in after.contacts:
-            if contact.kind != "clamp_on_bar" or surfaces_before.get(contact.limb) != \
+            if contact.kind != "clamp_on_bar" or before.stance.surface(contact.limb) != \
                     contact.surface:
                 continue
             relative = before.contact(contact.limb).placement_world[:3, :3].T \
