@@ -10,8 +10,8 @@ interpreter's start, about 2 s).
 
     python -m expert.plan_process REQUEST RESULT
 
-reads the keyword arguments of :func:`expert.planner.plan_climb` (pickled) from REQUEST and
-writes the plan, or the planning error, (pickled) to RESULT.
+reads the planner's name ("plan_climb" or "plan_stances") and its keyword arguments (pickled)
+from REQUEST and writes the plan, or the planning error, (pickled) to RESULT.
 """
 
 from __future__ import annotations
@@ -25,12 +25,24 @@ from pathlib import Path
 from expert.plan import Plan
 from models.errors import PlanningError
 
+PLANNERS = ("plan_climb", "plan_stances")  # the functions of expert.planner run here
+
 
 def plan_climb_in_fresh_process(**plan_climb_kwargs) -> Plan:
     """:func:`expert.planner.plan_climb` run in a new interpreter; its errors re-raised here."""
+    return _plan_in_fresh_process("plan_climb", plan_climb_kwargs)
+
+
+def plan_stances_in_fresh_process(**plan_stances_kwargs) -> Plan:
+    """:func:`expert.planner.plan_stances` (a given contact sequence, a climb's first stances
+    for instance) run in a new interpreter; its errors re-raised here."""
+    return _plan_in_fresh_process("plan_stances", plan_stances_kwargs)
+
+
+def _plan_in_fresh_process(planner: str, kwargs: dict) -> Plan:
     with tempfile.TemporaryDirectory(prefix="plan-") as folder:
         request, result = Path(folder) / "request.pkl", Path(folder) / "result.pkl"
-        request.write_bytes(pickle.dumps(plan_climb_kwargs))
+        request.write_bytes(pickle.dumps((planner, kwargs)))
         done = subprocess.run([sys.executable, "-m", "expert.plan_process", str(request),
                                str(result)], capture_output=True, text=True, check=False)
         if done.returncode != 0 or not result.exists():
@@ -43,12 +55,14 @@ def plan_climb_in_fresh_process(**plan_climb_kwargs) -> Plan:
 
 
 def main(request_path: str, result_path: str) -> int:
-    from expert.planner import plan_climb
+    from expert import planner as planners
     from models.errors import LadderClimbError
 
-    kwargs = pickle.loads(Path(request_path).read_bytes())
+    planner, kwargs = pickle.loads(Path(request_path).read_bytes())
+    if planner not in PLANNERS:
+        raise PlanningError(f"planner {planner!r}; allowed: {PLANNERS}")
     try:
-        outcome = plan_climb(**kwargs)
+        outcome = getattr(planners, planner)(**kwargs)
     except LadderClimbError as error:  # the caller re-raises it
         outcome = error
     Path(result_path).write_bytes(pickle.dumps(outcome))

@@ -19,6 +19,8 @@ front of the robot (:mod:`models.ladder_spec`); lengths in m.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pinocchio as pin
 
@@ -244,8 +246,11 @@ def stance_problem(robot: RobotModel, collision: CollisionGeometry, ladder: Ladd
     targets = [contact_target(ladder, limb, jaw_stop_rad, lateral_band_m, hand_band, standing)
                for limb in stance.contacts]
     reference = reference_posture(robot, ladder, stance) if q_ref is None else q_ref
+    weights = weights or PostureWeights()
+    if standing:  # the mount's hand transfers lean the waist (blocked 22 mm short without)
+        weights = replace(weights, waist_roll_yaw=0.0)
     # Standing on both soles, the CoM is drawn over them (PostureWeights.com_centering).
-    return PostureProblem(robot, targets, reference, weights=weights or PostureWeights(),
+    return PostureProblem(robot, targets, reference, weights=weights,
                           com_over_frames=("r_sole", "l_sole") if stance.stands_on_ground else (),
                           collision=collision,
                           clearance_pairs=clearance_pairs(collision, stance,

@@ -1,4 +1,5 @@
-"""Tests' helper: an environment started in a planned stance, a controller on it.
+"""Tests' helper: an environment started in a planned stance, a controller on it; the
+expert's plan of the default climb's first hand changes.
 
 The robot is placed in the stance's planned posture (``reset(options={"initial_qpos": ...})``)
 with its held clamps shut, and the climbing states' context holds the stance's contacts
@@ -10,9 +11,15 @@ from __future__ import annotations
 import gymnasium as gym
 
 import ladder_env  # noqa: F401
+from expert.climbing_pattern import climbing_sequence, resolve_pattern
 from expert.climbing_states import HANDS, ClimbContext
 from expert.controller import Controller
+from expert.plan_process import plan_stances_in_fresh_process
+from expert.policy import expert_config
+from expert.robot_model import RobotModel
 from ladder_env.initial_posture import planned_qpos
+from models.hrp2 import GRIPPER_PRESETS
+from models.ladder_spec import ladder_preset
 
 
 def start_in_stance(env_id: str, plan, index: int, gripper: str = "firm"):
@@ -28,3 +35,26 @@ def start_in_stance(env_id: str, plan, index: int, gripper: str = "firm"):
     controller = Controller()
     context = ClimbContext.on_planned_stance(controller, plan, index, obs)
     return env, obs, controller, context
+
+
+# The default climb's stances through both clamps on rung 5 (the first two hand changes, both
+# soles on rung 1): the hand-change tests' plan.
+FIRST_HAND_CHANGES_STANCES = 11
+
+
+def expert_plan_of_first_hand_changes():
+    """The expert's plan (its settings, held-turn cost included, from half-sitting) of
+    LadderClimb-v0's default ladder (iso14122, firm clamps), its first
+    ``FIRST_HAND_CHANGES_STANCES`` stances. Planned in a fresh process: in this one the
+    SQP's path would depend on the tests run before. Those stances are the full climb's plan's
+    (the one-by-one pass is greedy), without its later stances: the repair of stance 17 (the
+    left sole leaving rung 1) is the plan's most fragile step, 440 to 1700 SQP iterations here
+    with the start posture moved by 1e-9 to 1e-6 rad, and over the 5000-iteration budget on
+    CI's machine."""
+    ladder = ladder_preset("iso14122")
+    pattern = resolve_pattern(ladder, None)
+    stances = climbing_sequence(ladder, pattern, target_rung=2)[:FIRST_HAND_CHANGES_STANCES]
+    return plan_stances_in_fresh_process(
+        ladder=ladder, stances=stances, jaw_stop_rad=GRIPPER_PRESETS["firm"].jaw_stop_rad,
+        pattern=pattern, settings=expert_config("LadderClimb-v0").planner,
+        q_start=RobotModel.load().half_sitting())

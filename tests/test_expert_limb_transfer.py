@@ -14,15 +14,13 @@ import gymnasium as gym
 import numpy as np
 import pinocchio as pin
 import pytest
+from planned_stance import expert_plan_of_first_hand_changes
 
 import ladder_env  # noqa: F401
 from expert.climbing_states import HANDS, change_states
 from expert.fsm import DONE
 from expert.plan_execution import PlanExecution
-from expert.plan_process import plan_climb_in_fresh_process
 from expert.planner import plan_climb
-from expert.policy import expert_config
-from expert.robot_model import RobotModel
 from ladder_env.initial_posture import planned_qpos
 from models.hrp2 import GRIPPER_PRESETS
 from models.ladder_spec import ladder_preset
@@ -105,14 +103,9 @@ def runs(plan):
 @pytest.fixture(scope="module")
 def hand_change():
     # The plan as the expert makes it (its standing postures, grasp strategies and held-turn
-    # cost, from half-sitting, in a fresh process: in this one the SQP's path would depend on
-    # the tests run before, and in clean-clone CI the plan failed where alone it succeeds).
-    plan = plan_climb_in_fresh_process(
-        ladder=ladder_preset("iso14122"), jaw_stop_rad=GRIPPER_PRESETS["firm"].jaw_stop_rad,
-        target_rung=2, settings=expert_config("LadderClimb-v0").planner,
-        q_start=RobotModel.load().half_sitting())
-    return transfer(plan, compensation=True, limb="right_hand", source="rung_4",
-                    target="rung_5")
+    # cost, from half-sitting).
+    return transfer(expert_plan_of_first_hand_changes(), compensation=True, limb="right_hand",
+                    source="rung_4", target="rung_5")
 
 
 def test_the_foot_reaches_the_next_rung_and_makes_contact(runs):

@@ -17,30 +17,19 @@ controller turns it along.
 
 import numpy as np
 import pytest
-from planned_stance import start_in_stance
+from planned_stance import expert_plan_of_first_hand_changes, start_in_stance
 
 import ladder_env  # noqa: F401
 from expert.climbing_states import HANDS, ShiftPosture, change_states, removal_force_targets
 from expert.fsm import StateMachine
 from expert.plan_execution import PlanExecution
-from expert.plan_process import plan_climb_in_fresh_process
-from expert.policy import expert_config
-from expert.robot_model import RobotModel
-from models.hrp2 import GRIPPER_PRESETS
-from models.ladder_spec import ladder_preset
 
 FEET = ("right_foot", "left_foot")
 
 
 @pytest.fixture(scope="module")
 def plan():
-    # In a fresh process, as the expert plans: in this one the SQP's path would depend on the
-    # tests run before (in clean-clone CI this plan failed where alone it succeeds).
-    return plan_climb_in_fresh_process(
-        ladder=ladder_preset("iso14122"), target_rung=2,
-        jaw_stop_rad=GRIPPER_PRESETS["firm"].jaw_stop_rad,
-        settings=expert_config("LadderClimb-v0").planner,
-        q_start=RobotModel.load().half_sitting())
+    return expert_plan_of_first_hand_changes()
 
 
 def first_hand_removal_index(plan) -> int:
