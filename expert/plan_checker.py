@@ -15,7 +15,8 @@ checks are named "transition:..."), at its posture q and its point forces:
 * friction cones: each point force in its exact Coulomb cone (the planner's linearized cones
   lie inside it);
 * collision margins: every robot geom at least ``margin_m`` (less ``distance_tol_m``) from
-  every ladder shape, but a contact's own geoms from the surface it touches;
+  every ladder shape (a sole from a stringer ``sole_stringer_margin_m``), but a contact's own
+  geoms from the surface it touches;
 * consecutive postures (stance i - 1, the transition into stance i, stance i): a contact both
   share is at the same placement in both (on a round rung it may turn about the rung).
 
@@ -87,6 +88,7 @@ class _Tolerances:
     margin_m: float
     distance_m: float
     force_n: float
+    sole_stringer_margin_m: float
 
 
 def _world_points(contact: PlannedContact, placement: pin.SE3) -> tuple[np.ndarray, np.ndarray]:
@@ -250,7 +252,10 @@ def _check_posture(robot: RobotModel, collision: CollisionGeometry, plan: Plan,
 
     for robot_geom, ladder_geom in _clearance_pairs(collision, touching):
         distance = collision.distance(data, robot_geom, ladder_geom).distance
-        record("clearance_deficit_m", tol.margin_m - distance, tol.distance_m,
+        margin = (tol.sole_stringer_margin_m
+                  if robot_geom.endswith("_sole") and ladder_geom.endswith("_stringer")
+                  else tol.margin_m)
+        record("clearance_deficit_m", margin - distance, tol.distance_m,
                f"{robot_geom} - {ladder_geom}")
     return worst, failures
 
@@ -301,7 +306,8 @@ def _check_shared(plan: Plan, tol: _Tolerances, held_turn_rad: float) -> list[Ch
 def check_plan(plan: Plan, robot: RobotModel | None = None, *, position_tol_m: float = 1e-3,
                angle_tol_rad: float = np.deg2rad(1.0), equilibrium_tol: float = 1e-2,
                margin_m: float = 0.01, distance_tol_m: float = 1e-3,
-               force_tol_n: float = 1e-3, held_turn_rad: float = 1.0) -> PlanCheckReport:
+               force_tol_n: float = 1e-3, held_turn_rad: float = 1.0,
+               sole_stringer_margin_m: float = 0.01) -> PlanCheckReport:
     """Checks every stance of ``plan`` (see the module's docstring).
 
     Args:
@@ -314,12 +320,15 @@ def check_plan(plan: Plan, robot: RobotModel | None = None, *, position_tol_m: f
         force_tol_n: how far a point force may lie outside its cone [N].
         held_turn_rad: how far a contact on a round rung may turn about it between two
             stances that share it.
+        sole_stringer_margin_m: the clearance a sole keeps from a stringer, in place of
+            ``margin_m`` (the planner's is less: ``expert.stance_problem``'s
+            SOLE_STRINGER_CLEARANCE_M).
     """
     robot = robot or RobotModel.load()
     collision = CollisionGeometry(plan.ladder, robot.model)
     collision.set_jaw_angles([plan.jaw_stop_rad, plan.jaw_stop_rad])
     tol = _Tolerances(position_tol_m, angle_tol_rad, equilibrium_tol, margin_m,
-                      distance_tol_m, force_tol_n)
+                      distance_tol_m, force_tol_n, sole_stringer_margin_m)
     report = PlanCheckReport()
     names = [robot.model.names[j] for j in range(2, robot.model.njoints)]
     if plan.joint_names != names:

@@ -176,10 +176,7 @@ class PostureWeights:
     ``PostureProblem.com_over_frames`` (a standing robot's CoM kept over its feet: the rigid
     model stands at the edge of its soles, the compliant robot then tips over); held_turn:
     per rad^2 of a held clamp's turn about its bar from where it was held (the planner's
-    ``held_target`` puts it on the target's ``turn_weight``); waist_roll_yaw: per rad^2 of the
-    waist's roll and yaw from the reference's, added to ``base`` (the free flyer's local
-    angular x and z; :func:`expert.stance_problem.stance_problem` keeps it on the ladder's
-    stances, a sole on a rung, only)."""
+    ``held_target`` puts it on the target's ``turn_weight``)."""
 
     posture: float = 1.0
     base: float = 1e-3
@@ -189,7 +186,6 @@ class PostureWeights:
     contact_penalty: float = 1e4
     com_centering: float = 100.0
     held_turn: float = 0.0
-    waist_roll_yaw: float = 0.0
 
 
 @dataclass
@@ -455,7 +451,7 @@ def posture_cost(problem: PostureProblem, q: np.ndarray, lambdas: dict[str, np.n
     compare across solutions."""
     w = problem.weights
     error = pin.difference(problem.robot.model, q, problem.q_ref)
-    cost = float(_posture_weights(w, error.size) @ error**2)
+    cost = w.base * float(error[:6] @ error[:6]) + w.posture * float(error[6:] @ error[6:])
     for target in problem.contacts:
         lam = lambdas[target.contact.name]
         cost += w.force * float(lam @ lam)
@@ -473,14 +469,6 @@ def posture_cost(problem: PostureProblem, q: np.ndarray, lambdas: dict[str, np.n
         offset, _ = _com_offset_terms(problem)
         cost += w.com_centering * float(offset @ offset)
     return cost
-
-
-def _posture_weights(w: PostureWeights, nv: int) -> np.ndarray:
-    """(nv,) the diagonal weights of the error from the reference posture: the free flyer's
-    (local linear, then angular), its roll and yaw also ``waist_roll_yaw``, then the joints'."""
-    weights = np.concatenate([np.full(6, w.base), np.full(nv - 6, w.posture)])
-    weights[[3, 5]] += w.waist_roll_yaw
-    return weights
 
 
 def _com_offset_terms(problem: PostureProblem) -> tuple[np.ndarray, np.ndarray]:
@@ -580,7 +568,7 @@ def _check_problem(problem: PostureProblem, q_init: np.ndarray) -> None:
         problem.collision.check_name(pair.other_geom)
     w = problem.weights
     if min(w.posture, w.base, w.force, w.clamp_torque, w.damping, w.contact_penalty,
-           w.held_turn, w.waist_roll_yaw) < 0:
+           w.held_turn) < 0:
         raise ControllerError(f"weights must be >= 0, got {w}")
     if not (problem.max_step > 0 and problem.max_iterations >= 1 and problem.tolerance > 0):
         raise ControllerError("max_step and tolerance must be > 0, max_iterations >= 1")
@@ -660,7 +648,7 @@ def _stance_block(problem: PostureProblem, q: np.ndarray, lam: np.ndarray,
 
     H = np.zeros((n, n))
     g = np.zeros(n)
-    posture_weight = _posture_weights(w, nv)
+    posture_weight = np.concatenate([np.full(6, w.base), np.full(nv - 6, w.posture)])
     posture_error = pin.difference(model, q, problem.q_ref)
     H[:nv, :nv] += np.diag(posture_weight + w.damping)
     g[:nv] -= posture_weight * posture_error

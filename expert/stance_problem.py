@@ -19,8 +19,6 @@ front of the robot (:mod:`models.ladder_spec`); lengths in m.
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import numpy as np
 import pinocchio as pin
 
@@ -62,6 +60,13 @@ SOLE_MIN_Y_M = 0.03
 SOLE_ROCK_RAD = 0.35  # a sole on a round rung stays within this of level (toes up or down)
 STANDING_CLAMP_TURN_RAD = 0.8
 SOLE_EDGE_MARGIN_M = 0.01  # a sole's contact points stay this far inside the surface's edges
+# A sole's clearance from the stringers, less than its edge margin: a sole at the end of its
+# range on a rung (its edge SOLE_EDGE_MARGIN_M inside the stringer) would otherwise sit exactly
+# on its clearance margin, a row the held contact's rows leave no room to move, and whether such
+# a linearized QP was feasible came down to rounding (stance 17 of the 0.50 m climb: the right
+# sole held at the end of rung 2, repaired in 440 to 1700 SQP iterations here with the start
+# moved by 1e-9 rad, over the 5000-iteration budget on another machine).
+SOLE_STRINGER_CLEARANCE_M = 0.5 * SOLE_EDGE_MARGIN_M
 FLOOR_TOE_CLEARANCE_M = 0.03  # toes behind the ladder's front on the floor
 FLOOR_STAND_DEPTH_M = 0.30  # how far back from the ladder a sole may stand on the floor
 FLOOR_FEET_MAX_Y_M = 0.20
@@ -202,9 +207,17 @@ def clearance_pairs(collision: CollisionGeometry, stance: Stance,
     for limb in stance.contacts + ((released,) if released else ()) + tuple(also_touching):
         geoms = _OWN_GEOMS["foot" if limb.is_foot else "hand"]
         own.setdefault(limb.surface, set()).update(g.format(s=limb.side) for g in geoms)
-    return [ClearancePair(robot_geom, ladder_geom, margin_m)
+    return [ClearancePair(robot_geom, ladder_geom, _pair_margin(robot_geom, ladder_geom, margin_m))
             for robot_geom in collision.robot_names for ladder_geom in collision.ladder_names
             if robot_geom not in own.get(ladder_geom, ())]
+
+
+def _pair_margin(robot_geom: str, ladder_geom: str, margin_m: float) -> float:
+    """The clearance [m] kept between the two geoms: ``margin_m``, but a sole's from a
+    stringer at most SOLE_STRINGER_CLEARANCE_M."""
+    if robot_geom.endswith("_sole") and ladder_geom.endswith("_stringer"):
+        return min(margin_m, SOLE_STRINGER_CLEARANCE_M)
+    return margin_m
 
 
 def reference_posture(robot: RobotModel, ladder: LadderSpec, stance: Stance) -> np.ndarray:
@@ -246,11 +259,8 @@ def stance_problem(robot: RobotModel, collision: CollisionGeometry, ladder: Ladd
     targets = [contact_target(ladder, limb, jaw_stop_rad, lateral_band_m, hand_band, standing)
                for limb in stance.contacts]
     reference = reference_posture(robot, ladder, stance) if q_ref is None else q_ref
-    weights = weights or PostureWeights()
-    if standing:  # the mount's hand transfers lean the waist (blocked 22 mm short without)
-        weights = replace(weights, waist_roll_yaw=0.0)
     # Standing on both soles, the CoM is drawn over them (PostureWeights.com_centering).
-    return PostureProblem(robot, targets, reference, weights=weights,
+    return PostureProblem(robot, targets, reference, weights=weights or PostureWeights(),
                           com_over_frames=("r_sole", "l_sole") if stance.stands_on_ground else (),
                           collision=collision,
                           clearance_pairs=clearance_pairs(collision, stance,

@@ -45,12 +45,9 @@ FIRST_HAND_CHANGES_STANCES = 11
 def expert_plan_of_first_hand_changes():
     """The expert's plan (its settings, held-turn cost included, from half-sitting) of
     LadderClimb-v0's default ladder (iso14122, firm clamps), its first
-    ``FIRST_HAND_CHANGES_STANCES`` stances. Planned in a fresh process: in this one the
-    SQP's path would depend on the tests run before. Those stances are the full climb's plan's
-    (the one-by-one pass is greedy), without its later stances: the repair of stance 17 (the
-    left sole leaving rung 1) is the plan's most fragile step, 440 to 1700 SQP iterations here
-    with the start posture moved by 1e-9 to 1e-6 rad, and over the 5000-iteration budget on
-    CI's machine."""
+    ``FIRST_HAND_CHANGES_STANCES`` stances: those of the full climb's plan (the one-by-one pass
+    is greedy), without the later ones the hand-change tests do not need. Planned in a fresh
+    process: in this one the SQP's path would depend on the tests run before."""
     ladder = ladder_preset("iso14122")
     pattern = resolve_pattern(ladder, None)
     stances = climbing_sequence(ladder, pattern, target_rung=2)[:FIRST_HAND_CHANGES_STANCES]

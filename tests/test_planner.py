@@ -13,6 +13,7 @@ import pytest
 from expert.climbing_pattern import climbing_sequence, user_sequence
 from expert.plan import Plan
 from expert.plan_checker import check_plan
+from expert.plan_process import plan_climb_in_fresh_process
 from expert.planner import PlannerSettings, Strategy, plan_climb, plan_stances
 from expert.policy import expert_config
 from expert.robot_model import RobotModel
@@ -336,3 +337,25 @@ def test_a_held_clamp_stays_near_where_it_was_held(robot):
     assert costed.weights.held_turn > 0
     assert turns["free"] > 0.8  # measured: 1.00 (the bound)
     assert turns["costed"] < 0.4  # measured: 0.23
+
+
+def test_the_expert_plan_does_not_turn_on_rounding():
+    """The expert's plan of the default climb to rung 2 (its settings, from half-sitting), and
+    the same from half-sitting moved by 1e-9 rad, each in a fresh process: the same postures
+    within 1e-6. A sole held at the end of its rung once sat exactly on its stringer
+    clearance, a QP row that its contact's rows left no room to move: stance 17 (the left
+    sole leaving rung 1) then needed a repair that took 440 to 1700 SQP iterations with such
+    starts and ran over the 5000-iteration budget on another machine; these two plans then
+    differed by 2.8e-4 (SOLE_STRINGER_CLEARANCE_M; now the climb to rung 4 needs no repair,
+    828 iterations)."""
+    q_start = RobotModel.load().half_sitting()
+    moved = q_start + 1e-9 * np.random.default_rng(0).standard_normal(q_start.size) * (
+        np.arange(q_start.size) >= 7)
+    plans = [plan_climb_in_fresh_process(
+        ladder=ISO, jaw_stop_rad=JAW_STOP, target_rung=2,
+        settings=expert_config("LadderClimb-v0").planner, q_start=start)
+        for start in (q_start, moved)]
+    assert len(plans[0]) == len(plans[1]) == 19
+    differences = [float(np.max(np.abs(a.q - b.q)))
+                   for a, b in zip(plans[0].stances, plans[1].stances)]
+    assert max(differences) < 1e-6, differences
