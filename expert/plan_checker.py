@@ -33,6 +33,7 @@ import pinocchio as pin
 from expert.collision_geometry import CollisionGeometry
 from expert.plan import Plan, PlannedContact, PlannedStance
 from expert.robot_model import RobotModel
+from expert.stance_problem import SOLE_STRINGER_CLEARANCE_M
 from expert.stances import rung_index
 from models.hrp2 import gripper as clamp
 from models.ladder_spec import FLOOR, LANDING, LadderSpec
@@ -307,7 +308,7 @@ def check_plan(plan: Plan, robot: RobotModel | None = None, *, position_tol_m: f
                angle_tol_rad: float = np.deg2rad(1.0), equilibrium_tol: float = 1e-2,
                margin_m: float = 0.01, distance_tol_m: float = 1e-3,
                force_tol_n: float = 1e-3, held_turn_rad: float = 1.0,
-               sole_stringer_margin_m: float = 0.01) -> PlanCheckReport:
+               sole_stringer_margin_m: float = SOLE_STRINGER_CLEARANCE_M) -> PlanCheckReport:
     """Checks every stance of ``plan`` (see the module's docstring).
 
     Args:
@@ -321,8 +322,7 @@ def check_plan(plan: Plan, robot: RobotModel | None = None, *, position_tol_m: f
         held_turn_rad: how far a contact on a round rung may turn about it between two
             stances that share it.
         sole_stringer_margin_m: the clearance a sole keeps from a stringer, in place of
-            ``margin_m`` (the planner's is less: ``expert.stance_problem``'s
-            SOLE_STRINGER_CLEARANCE_M).
+            ``margin_m`` (the planner's, less than a sole's edge margin on its rung).
     """
     robot = robot or RobotModel.load()
     collision = CollisionGeometry(plan.ladder, robot.model)

@@ -55,7 +55,7 @@ from expert.posture_generator import (
     turn_about_bar,
 )
 from expert.robot_model import RobotModel
-from expert.stance_problem import SOLE_STRINGER_CLEARANCE_M, contact_target, stance_problem
+from expert.stance_problem import contact_target, stance_problem
 from expert.stances import LIMB_JOINT_PREFIX, ContactChange, LimbContact, Stance, rung_index
 from models.errors import PlanInfeasibleError, PlanningBudgetError, PlanningError
 from models.ladder_spec import LadderSpec
@@ -607,8 +607,7 @@ def _window_passes(ctx: _Context, stances: list[Stance],
     model = ctx.robot.model
     plan = Plan(ctx.ladder, ctx.jaw_stop_rad, "up", "global",
                 [model.names[j] for j in range(2, model.njoints)], planned)
-    return check_plan(plan, ctx.robot, held_turn_rad=HELD_TURN_RAD,
-                      sole_stringer_margin_m=SOLE_STRINGER_CLEARANCE_M).passed
+    return check_plan(plan, ctx.robot, held_turn_rad=HELD_TURN_RAD).passed
 
 
 def plan_stances(ladder: LadderSpec, stances: list[Stance], *, jaw_stop_rad: float,
@@ -676,8 +675,7 @@ def plan_stances(ladder: LadderSpec, stances: list[Stance], *, jaw_stop_rad: flo
                 [model.names[j] for j in range(2, model.njoints)], planned,
                 pattern.to_dict() if pattern is not None else None,
                 time.perf_counter() - started, sequential_cost)
-    report = check_plan(plan, ctx.robot, held_turn_rad=HELD_TURN_RAD,
-                        sole_stringer_margin_m=SOLE_STRINGER_CLEARANCE_M)
+    report = check_plan(plan, ctx.robot, held_turn_rad=HELD_TURN_RAD)
     if not report.passed:
         raise PlanningError(f"the planner's own plan fails the checker: {report}")
     return plan

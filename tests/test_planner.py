@@ -276,17 +276,23 @@ def test_a_transition_force_weight_moves_the_body_over_the_feet_before_a_hand_le
         PlannerSettings(transition_force_weight=-1.0)
 
 
-def test_soles_on_a_square_rung_stay_square_to_it(robot):
-    """A mount on an inclined norm ladder with square rungs (29 mm deep steps; the ladder of
-    tasks-v0's seed 1005): free in yaw, the left sole turned on rung 1 and its patch reached
-    4 mm past the step's edge, and the plan failed its checker. Square to the rung, every
-    sole's patch lies on the step."""
+@pytest.fixture(scope="module")
+def square_rung_mount(robot):
+    """The expert's mount on an inclined norm ladder with square rungs (29 mm deep steps; the
+    ladder of tasks-v0's seed 1005)."""
     ladder = ISO.replace(rung_profile="square", rung_depth=0.0292, rung_thickness=0.0292,
                          angle_deg=77.4, pitch=0.2312, first_rung_height=0.2312,
                          clear_width=0.586)
-    plan = plan_climb(ladder, jaw_stop_rad=JAW_STOP, target_rung=1,
-                      settings=expert_config("LadderMount-v0").planner,
-                      q_start=robot.half_sitting())
+    return ladder, plan_climb(ladder, jaw_stop_rad=JAW_STOP, target_rung=1,
+                              settings=expert_config("LadderMount-v0").planner,
+                              q_start=robot.half_sitting())
+
+
+def test_soles_on_a_square_rung_stay_square_to_it(robot, square_rung_mount):
+    """Free in yaw, the left sole turned on rung 1 and its patch reached 4 mm past the step's
+    edge, and the plan failed its checker. Square to the rung, every sole's patch lies on the
+    step."""
+    ladder, plan = square_rung_mount
     assert check_plan(plan, robot).passed
     centre_x = ladder.rung_center(1)[0]
     soles = [c for s in plan.stances for c in s.contacts if c.surface == "rung_1"]
@@ -297,6 +303,18 @@ def test_soles_on_a_square_rung_stay_square_to_it(robot):
         points = (rotation @ contact.points_in_frame.T).T \
             + contact.placement_world[:3, 3]
         assert np.max(np.abs(points[:, 0] - centre_x)) <= ladder.rung_depth / 2
+
+
+def test_the_checker_holds_a_sole_to_its_stringer_clearance(robot, square_rung_mount):
+    """On that mount a sole stands 5 mm from its stringer (SOLE_STRINGER_CLEARANCE_M, the
+    checker's default): asked for the other pairs' 10 mm, the checker names that pair."""
+    _, plan = square_rung_mount
+    assert check_plan(plan, robot).passed
+    strict = check_plan(plan, robot, sole_stringer_margin_m=0.01)
+    assert not strict.passed
+    failed = {(f.check, f.detail) for f in strict.failures}
+    assert all(check == "clearance_deficit_m" and "_sole - " in detail
+               and detail.endswith("_stringer") for check, detail in failed), failed
 
 
 def _largest_held_clamp_turn_rad(plan: Plan) -> float:
