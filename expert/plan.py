@@ -149,6 +149,9 @@ class Plan:
         planning_time_s: wall time the planner spent.
         sequential_cost: in the global mode, the total cost of the one-by-one plan it
             started from (the global plan's is never higher); None otherwise.
+        sqp_iterations: the SQP iterations the planner spent, as its budget
+            (``PlannerSettings.max_total_iterations``) counts them: a repair's times its
+            stances squared. A plan that needed repairs costs several times one that did not.
     """
 
     ladder: LadderSpec
@@ -160,6 +163,7 @@ class Plan:
     pattern: dict[str, Any] | None = None
     planning_time_s: float = 0.0
     sequential_cost: float | None = None
+    sqp_iterations: int = 0
 
     def __post_init__(self) -> None:
         if self.direction not in ("up", "down"):
@@ -190,7 +194,7 @@ class Plan:
                    for stance, transition in zip(backwards, following)]
         return Plan(self.ladder, self.jaw_stop_rad, "down" if self.direction == "up" else "up",
                     self.mode, list(self.joint_names), stances, self.pattern,
-                    self.planning_time_s, self.sequential_cost)
+                    self.planning_time_s, self.sequential_cost, self.sqp_iterations)
 
     # -- JSON ------------------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
@@ -199,6 +203,7 @@ class Plan:
                 "mode": self.mode, "joint_names": self.joint_names, "pattern": self.pattern,
                 "planning_time_s": self.planning_time_s,
                 "sequential_cost": self.sequential_cost,
+                "sqp_iterations": self.sqp_iterations,
                 "stances": [s.to_dict() for s in self.stances]}
 
     @classmethod
@@ -213,7 +218,7 @@ class Plan:
                        [str(n) for n in data["joint_names"]],
                        [PlannedStance.from_dict(s) for s in data["stances"]],
                        data.get("pattern"), float(data.get("planning_time_s", 0.0)),
-                       data.get("sequential_cost"))
+                       data.get("sequential_cost"), int(data.get("sqp_iterations", 0)))
         except KeyError as missing:
             raise PlanningError(f"plan file lacks the field {missing}") from None
 

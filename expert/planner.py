@@ -674,7 +674,7 @@ def plan_stances(ladder: LadderSpec, stances: list[Stance], *, jaw_stop_rad: flo
     plan = Plan(ladder, jaw_stop_rad, direction, mode,
                 [model.names[j] for j in range(2, model.njoints)], planned,
                 pattern.to_dict() if pattern is not None else None,
-                time.perf_counter() - started, sequential_cost)
+                time.perf_counter() - started, sequential_cost, ctx.iterations)
     report = check_plan(plan, ctx.robot, held_turn_rad=HELD_TURN_RAD)
     if not report.passed:
         raise PlanningError(f"the planner's own plan fails the checker: {report}")

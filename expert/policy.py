@@ -192,7 +192,18 @@ class ExpertPolicy:
         return plan
 
     def _plan(self, ladder: LadderSpec, target_level: int) -> Plan:
+        kwargs = self.planning_request(ladder, target_level)
+        if self.config.plan_in_fresh_process:
+            return plan_climb_in_fresh_process(ladder=ladder, **kwargs)
+        return plan_climb(ladder, **kwargs)
+
+    def planning_request(self, ladder: LadderSpec, target_level: int | None = None) -> dict:
+        """The keyword arguments, but the ladder, of :func:`expert.planner.plan_climb` with
+        which the expert plans this environment's task on ``ladder`` (to ``target_level``,
+        by default the task's). Raises PlanningError for a task it cannot plan."""
         config = self.config
+        if target_level is None:
+            target_level = self.task.target_level(ladder)
         if config.direction == "down":
             # LadderDescend-v0 starts with the feet staggered on two rungs, a stance the climbing
             # patterns' sequences never pass through: the reverse of a climb starts elsewhere.
@@ -208,12 +219,9 @@ class ExpertPolicy:
         # The environments start standing at half-sitting with the waist above the origin:
         # the plan's first stance holds the soles there.
         q_start = self._robot.half_sitting() if config.direction == "up" else None
-        kwargs = dict(jaw_stop_rad=self.jaw_stop_rad, direction=config.direction,
-                      pattern=config.pattern, target_rung=target_rung,
-                      to_landing=bool(to_landing), settings=config.planner, q_start=q_start)
-        if config.plan_in_fresh_process:
-            return plan_climb_in_fresh_process(ladder=ladder, **kwargs)
-        return plan_climb(ladder, **kwargs)
+        return {"jaw_stop_rad": self.jaw_stop_rad, "direction": config.direction,
+                "pattern": config.pattern, "target_rung": target_rung,
+                "to_landing": bool(to_landing), "settings": config.planner, "q_start": q_start}
 
     # -- the policy interface -----------------------------------------------------------------
     def reset(self, observation: np.ndarray, info: dict) -> None:

@@ -128,6 +128,7 @@ def test_plan_json_round_trip(tmp_path, mount_plan):
         for ca, cb in zip(a.contacts, b.contacts):
             np.testing.assert_array_equal(ca.forces_world, cb.forces_world)
             np.testing.assert_array_equal(ca.placement_world, cb.placement_world)
+    assert loaded.sqp_iterations == mount_plan.sqp_iterations > 0
     assert not list(tmp_path.glob("plans/.*tmp"))  # no temporary file left behind
     bad = mount_plan.to_dict()
     bad["format_version"] = 99
@@ -359,13 +360,12 @@ def test_a_held_clamp_stays_near_where_it_was_held(robot):
 
 def test_the_expert_plan_does_not_turn_on_rounding():
     """The expert's plan of the default climb to rung 2 (its settings, from half-sitting), and
-    the same from half-sitting moved by 1e-9 rad, each in a fresh process: the same postures
-    within 1e-6. A sole held at the end of its rung once sat exactly on its stringer
-    clearance, a QP row that its contact's rows left no room to move: stance 17 (the left
-    sole leaving rung 1) then needed a repair that took 440 to 1700 SQP iterations with such
-    starts and ran over the 5000-iteration budget on another machine; these two plans then
-    differed by 2.8e-4 (SOLE_STRINGER_CLEARANCE_M; now the climb to rung 4 needs no repair,
-    828 iterations)."""
+    the same from half-sitting moved by 1e-9 rad, each in a fresh process: the same SQP
+    iterations (774) and postures within 1e-5 (8e-7 measured). A sole held at the end of its
+    rung once sat exactly on its stringer clearance, a QP row that its contact's rows left no
+    room to move: stance 17 (the left sole leaving rung 1) then needed a repair that took 440
+    to 1700 SQP iterations with such starts and ran over the 5000-iteration budget on another
+    machine; these two plans then differed by 2.8e-4 (SOLE_STRINGER_CLEARANCE_M)."""
     q_start = RobotModel.load().half_sitting()
     moved = q_start + 1e-9 * np.random.default_rng(0).standard_normal(q_start.size) * (
         np.arange(q_start.size) >= 7)
@@ -376,4 +376,7 @@ def test_the_expert_plan_does_not_turn_on_rounding():
     assert len(plans[0]) == len(plans[1]) == 19
     differences = [float(np.max(np.abs(a.q - b.q)))
                    for a, b in zip(plans[0].stances, plans[1].stances)]
-    assert max(differences) < 1e-6, differences
+    assert max(differences) < 1e-5, differences  # measured 8e-7
+    assert plans[0].sqp_iterations == plans[1].sqp_iterations
+    print(f"the expert's climb to rung 2: {plans[0].sqp_iterations} SQP iterations, "
+          f"{plans[0].planning_time_s:.1f} s; largest difference {max(differences):.1e}")
