@@ -33,7 +33,7 @@ import pinocchio as pin
 from expert.collision_geometry import CollisionGeometry
 from expert.plan import Plan, PlannedContact, PlannedStance
 from expert.robot_model import RobotModel
-from expert.stance_problem import SOLE_STRINGER_CLEARANCE_M
+from expert.stance_problem import SOLE_STRINGER_CLEARANCE_M, is_sole_stringer_pair
 from expert.stances import rung_index
 from models.hrp2 import gripper as clamp
 from models.ladder_spec import FLOOR, LANDING, LadderSpec
@@ -253,8 +253,7 @@ def _check_posture(robot: RobotModel, collision: CollisionGeometry, plan: Plan,
 
     for robot_geom, ladder_geom in _clearance_pairs(collision, touching):
         distance = collision.distance(data, robot_geom, ladder_geom).distance
-        margin = (tol.sole_stringer_margin_m
-                  if robot_geom.endswith("_sole") and ladder_geom.endswith("_stringer")
+        margin = (tol.sole_stringer_margin_m if is_sole_stringer_pair(robot_geom, ladder_geom)
                   else tol.margin_m)
         record("clearance_deficit_m", margin - distance, tol.distance_m,
                f"{robot_geom} - {ladder_geom}")

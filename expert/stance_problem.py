@@ -212,10 +212,15 @@ def clearance_pairs(collision: CollisionGeometry, stance: Stance,
             if robot_geom not in own.get(ladder_geom, ())]
 
 
+def is_sole_stringer_pair(robot_geom: str, ladder_geom: str) -> bool:
+    """Whether the pair is a sole and a stringer (its clearance is SOLE_STRINGER_CLEARANCE_M)."""
+    return robot_geom.endswith("_sole") and ladder_geom.endswith("_stringer")
+
+
 def _pair_margin(robot_geom: str, ladder_geom: str, margin_m: float) -> float:
     """The clearance [m] kept between the two geoms: ``margin_m``, but a sole's from a
     stringer at most SOLE_STRINGER_CLEARANCE_M."""
-    if robot_geom.endswith("_sole") and ladder_geom.endswith("_stringer"):
+    if is_sole_stringer_pair(robot_geom, ladder_geom):
         return min(margin_m, SOLE_STRINGER_CLEARANCE_M)
     return margin_m
 
