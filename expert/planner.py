@@ -237,6 +237,9 @@ class _Context:
         # The latest solve that did not converge ("<where>: <status>"): what a budget error
         # reports as the constraint that would not hold.
         self.last_failure = ""
+        # The farthest stance the one-by-one passes reached (the budget's error names it: a
+        # later strategy can run out at an earlier stance).
+        self.farthest_stance = 0
         # Where the first stance's contacts are, when the robot stands there (q_start): held
         # by every problem of that stance, the global windows' included.
         self.start_placements: dict[str, pin.SE3] = {}
@@ -245,20 +248,49 @@ class _Context:
         """Counts ``result``'s iterations against the budget, a global solve's times the square
         of its ``stances``: its iterations cost more than its stances' single ones (on the
         scaffold, 5074 repair iterations counted once per stance took 15 minutes, where a
-        climb's 800 one-stance iterations take 10-30 s). Returns ``result``. The budget's
-        error names the latest solve that did not converge and its worst residuals (on a
-        ladder too narrow for the clamps, a contact that does not hold)."""
+        climb's 800 one-stance iterations take 10-30 s). Returns ``result``."""
         self.iterations += result.iterations * stances**2
         if not result.converged:
             self.last_failure = f"{where}: {result.status}"
+        return result
+
+    def solve(self, problem: PostureProblem, q_init: np.ndarray,
+              lambda_init: np.ndarray | None, where: str) -> PostureResult:
+        """``generate_posture`` within the budget (its iterations capped at what is left),
+        counted."""
+        problem.max_iterations = self.affordable(problem.max_iterations, where)
+        return self.spend(generate_posture(problem, q_init, lambda_init), where)
+
+    def solve_window(self, problems: list[PostureProblem], q_inits: list[np.ndarray],
+                     where: str):
+        """``generate_postures`` of a window within the budget, counted (see :meth:`spend`)."""
+        for problem in problems:
+            problem.max_iterations = self.affordable(problem.max_iterations, where,
+                                                     len(problems))
+        return self.spend(generate_postures(problems, None, q_inits), where,
+                          stances=len(problems))
+
+    def affordable(self, iterations: int, where: str, stances: int = 1) -> int:
+        """``iterations``, or fewer: as many as the budget has left for a solve of
+        ``stances`` stances, so that a run never spends more than its budget and stops as
+        soon as it is spent (on the scaffold a repair's last window once took the count from
+        4724 to 8564). Raises PlanningBudgetError, naming the latest solve that did not
+        converge and its worst residuals (on a ladder too narrow for the clamps, a contact
+        that does not hold), when not one is left."""
         budget = self.settings.max_total_iterations
-        if budget is not None and self.iterations > budget:
+        if budget is None:
+            return iterations
+        left = (budget - self.iterations) // stances**2
+        if left < 1:
             failed = (f"; the last solve that failed, {self.last_failure}"
                       if self.last_failure else "")
+            strategy = self.settings.strategies.index(self.strategy) + 1
             raise PlanningBudgetError(
-                f"planning stopped at {where}: {self.iterations} SQP iterations spent, over "
-                f"the budget of {budget} (PlannerSettings.max_total_iterations){failed}")
-        return result
+                f"planning stopped at {where} (strategy {strategy} of "
+                f"{len(self.settings.strategies)}, the farthest stance reached "
+                f"{self.farthest_stance}): {self.iterations} SQP iterations spent, the budget "
+                f"of {budget} (PlannerSettings.max_total_iterations) left none for it{failed}")
+        return min(iterations, left)
 
     def problem(self, stance: Stance, fixed: dict[str, pin.SE3] | None = None,
                 released: LimbContact | None = None, banded: bool = True) -> PostureProblem:
@@ -343,6 +375,7 @@ def _solve_sequential(ctx: _Context, stances: list[Stance], q_start: np.ndarray 
     solved: list[tuple[PostureProblem, PostureResult]] = []
     q_previous = q_start
     for index, stance in enumerate(stances):
+        ctx.farthest_stance = max(ctx.farthest_stance, index)
         fixed = None
         inits: list[np.ndarray] = []
         released = _released(stances, index)
@@ -372,7 +405,7 @@ def _solve_sequential(ctx: _Context, stances: list[Stance], q_start: np.ndarray 
         best = None
         for q_init in _initial_guesses(ctx, problem, inits, f"stance {index}"):
             q_init, lambda_init = q_init if isinstance(q_init, tuple) else (q_init, None)
-            result = ctx.spend(generate_posture(problem, q_init, lambda_init), f"stance {index}")
+            result = ctx.solve(problem, q_init, lambda_init, f"stance {index}")
             if result.converged:
                 best = result
                 break
@@ -430,8 +463,7 @@ def _solve_transition(ctx: _Context, stances: list[Stance],
     best = None
     for q_init in inits:
         q_init, lambda_init = q_init if isinstance(q_init, tuple) else (q_init, None)
-        result = ctx.spend(generate_posture(problem, q_init, lambda_init),
-                           f"the transition into stance {index}")
+        result = ctx.solve(problem, q_init, lambda_init, f"the transition into stance {index}")
         if result.converged:
             return union, problem, result
         if best is None or _badness(result) < _badness(best):
@@ -480,8 +512,7 @@ def _repair(ctx: _Context, stances: list[Stance],
         problems = _window_problems(ctx, stances, solved, start, index + 1,
                                     ctx.settings.global_max_iterations)
         q_inits = [solved[i][1].q for i in range(start, index)] + [q_failed]
-        result = ctx.spend(generate_postures(problems, None, q_inits),
-                           f"the repair of stance {index}", stances=len(problems))
+        result = ctx.solve_window(problems, q_inits, f"the repair of stance {index}")
         if result.converged:
             del solved[start:]
             solved.extend(zip(problems, result.stances))
@@ -552,7 +583,7 @@ def _initial_guesses(ctx: _Context, problem: PostureProblem, inits: list[np.ndar
     yield from inits
     free = replace(problem, clearance_pairs=[])
     first = inits[0][0] if isinstance(inits[0], tuple) else inits[0]
-    result = ctx.spend(generate_posture(free, first), where)
+    result = ctx.solve(free, first, None, where)
     if result.residuals.get("equilibrium", np.inf) < 1.0:
         yield result.q
 

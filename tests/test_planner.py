@@ -211,12 +211,16 @@ def test_the_iteration_budget_stops_a_search_the_same_way_every_time(robot):
                                max_total_iterations=25)
     messages = []
     for _ in range(2):
-        with pytest.raises(PlanningBudgetError, match="over the budget of 25") as caught:
+        with pytest.raises(PlanningBudgetError, match="the budget of 25") as caught:
             plan_stances(ISO, stances, jaw_stop_rad=JAW_STOP, settings=settings, robot=robot)
         messages.append(str(caught.value))
     assert "stance 1" in messages[0] and messages[0] == messages[1]
+    # The solve that would run past the budget is cut at it (40 iterations asked, 25 left).
+    assert "stance 1 (strategy 1 of 1, the farthest stance reached 1): 25 SQP iterations " \
+        "spent" in messages[0]
     # It names what would not hold: the clamp short of rung 9, out of reach from the floor.
-    assert "the last solve that failed, stance 1: not_converged: contact:right_hand" in messages[0]
+    assert "the last solve that failed, stance 1: not_converged:" in messages[0]
+    assert "contact:right_hand = 0.5" in messages[0]  # 0.54 m short of rung 9
     with pytest.raises(PlanningError, match="max_total_iterations 0"):
         PlannerSettings(max_total_iterations=0)
 
