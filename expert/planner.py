@@ -113,7 +113,7 @@ class PlannerSettings:
             times its stances squared): the one-by-one pass with every strategy, attempt and repair,
             and the transitions; the global mode's improvement is not counted (None: no
             limit). Counted, not timed, so a budget stops the same search at the same place on
-            every run.
+            every run; a solve that would run past it is cut where it is spent.
         transition_force_weight: the contact forces' weight (``PostureWeights.force``) in the
             transition postures, where the limb about to leave (a removal) or about to arrive
             (an addition: the posture the body holds while that limb is carried) is unloaded
