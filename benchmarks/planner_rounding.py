@@ -74,7 +74,7 @@ def main() -> None:
                          time.perf_counter() - began, None))
             continue
         wall = time.perf_counter() - began
-        if reference is None and index == 0:
+        if index == 0:
             reference = plan
         difference = None
         if reference is not None and len(plan) == len(reference):

@@ -256,8 +256,9 @@ class _Context:
 
     def solve(self, problem: PostureProblem, q_init: np.ndarray,
               lambda_init: np.ndarray | None, where: str) -> PostureResult:
-        """``generate_posture`` within the budget (its iterations capped at what is left),
-        counted."""
+        """``generate_posture`` within the budget, counted: ``problem.max_iterations`` is
+        lowered to what the budget has left (never raised again, so a problem tried from
+        several guesses stays within it)."""
         problem.max_iterations = self.affordable(problem.max_iterations, where)
         return self.spend(generate_posture(problem, q_init, lambda_init), where)
 
