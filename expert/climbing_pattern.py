@@ -4,7 +4,8 @@ A sequence is a list of stances, each differing from the next by one contact add
 
 * :func:`climbing_sequence` builds one automatically from a :class:`ClimbingPattern` (which limb
   moves next and how many rungs it advances): from standing on the floor, the hands grasp a rung
-  at reaching height and the feet step onto rung 1 (or rungs 1 and 2 when two soles do not fit
+  at reaching height (the planner picks one of :func:`grasp_rung_candidates` that both clamps
+  reach) and the feet step onto rung 1 (or rungs 1 and 2 when two soles do not fit
   on one), then the pattern's moves repeat until
   both feet stand on the target rung or higher; with ``to_landing``, the feet then step onto the
   landing. Each move of a limb is two changes: remove its contact, add it higher.
@@ -35,12 +36,18 @@ __all__ = [
     "ClimbingPattern",
     "climbing_sequence",
     "default_pattern",
+    "grasp_rung_candidates",
     "resolve_pattern",
     "reverse_sequence",
     "user_sequence",
 ]
 
 HAND_GRASP_HEIGHT_M = 1.0  # standing on the floor, the hands grasp the rung nearest this height
+# ... or, where both clamps do not reach that one, another within these heights [m]: on the
+# tasks-v0 ladders, from the floor, a 0.40 m wide ladder's rung at 1.08 m (shoulder height) is
+# out of reach for both clamps at once, each shoulder's roll at its inward limit; the rung above
+# it, at 1.36 m, is not.
+GRASP_HEIGHT_RANGE_M = (0.8, 1.45)
 MAX_SEQUENCE_LENGTH = 400  # stances: a pattern that does not climb is stopped there
 
 
@@ -129,9 +136,15 @@ def _feet_share_rungs(ladder: LadderSpec) -> bool:
     return ladder.clear_width >= 4 * hrp2_spec.SOLE_HALF_WIDTH_M + 0.04
 
 
-def _grasp_rung(ladder: LadderSpec) -> int:
-    heights = ladder.rung_heights
-    return int(np.argmin(np.abs(heights - HAND_GRASP_HEIGHT_M))) + 1
+def grasp_rung_candidates(ladder: LadderSpec) -> list[int]:
+    """The rungs (1-based) the hands may grasp from the floor, the nearest to
+    ``HAND_GRASP_HEIGHT_M`` first, then the others within ``GRASP_HEIGHT_RANGE_M`` by their
+    distance from it (the nearest alone when none is within the range)."""
+    heights = np.asarray(ladder.rung_heights)
+    order = np.argsort(np.abs(heights - HAND_GRASP_HEIGHT_M), kind="stable")
+    low, high = GRASP_HEIGHT_RANGE_M
+    rest = [int(i) + 1 for i in order[1:] if low <= heights[i] <= high]
+    return [int(order[0]) + 1, *rest]
 
 
 def _move(stances: list[Stance], limb: str, surface: str) -> None:
@@ -171,8 +184,8 @@ def _reaches(ladder: LadderSpec, pattern: ClimbingPattern, stance: Stance, limb:
 
 
 def climbing_sequence(ladder: LadderSpec, pattern: ClimbingPattern | str | None = None,
-                      target_rung: int | None = None, to_landing: bool = False
-                      ) -> list[Stance]:
+                      target_rung: int | None = None, to_landing: bool = False,
+                      grasp_rung: int | None = None) -> list[Stance]:
     """The stances of climbing ``ladder`` from the floor (see the module's docstring).
 
     Args:
@@ -183,10 +196,13 @@ def climbing_sequence(ladder: LadderSpec, pattern: ClimbingPattern | str | None 
             as the hands can still hold above them).
         to_landing: then step onto the landing (the ladder must have one); the hands stay on
             the rungs.
+        grasp_rung: the rung both hands grasp from the floor (default: the first of
+            :func:`grasp_rung_candidates`).
 
     Raises:
         PlanningError: an unknown pattern, a target the ladder lacks or the hands cannot hold
-            above, no landing, or a pattern that gets no higher.
+            above, no landing, a grasp rung the ladder lacks, or a pattern that gets no
+            higher.
     """
     pattern = resolve_pattern(ladder, pattern)
     if to_landing and not ladder.landing:
@@ -201,7 +217,10 @@ def climbing_sequence(ladder: LadderSpec, pattern: ClimbingPattern | str | None 
         raise PlanningError(f"target rung {target_rung}: with the hands at least "
                             f"{pattern.hand_above_foot_m[0]} m above the feet, ladder "
                             f"{ladder.name!r} allows rungs 1..{highest_foot}")
-    grasp = _grasp_rung(ladder)
+    grasp = grasp_rung_candidates(ladder)[0] if grasp_rung is None else int(grasp_rung)
+    if not 1 <= grasp <= ladder.n_rungs:
+        raise PlanningError(f"grasp rung {grasp_rung}: ladder {ladder.name!r} has rungs 1.."
+                            f"{ladder.n_rungs}")
     stances = [Stance.of(right_foot=FLOOR, left_foot=FLOOR)]
     for hand in HANDS:  # the mount: both hands on a rung, then one foot after the other
         stances.append(stances[-1].apply(ContactChange("add", LimbContact(hand, rung(grasp)))))

@@ -15,7 +15,8 @@ Two modes:
   climbing cycle lower, carried up the ladder (:func:`_periodic_guess`); for a limb added, the
   mirror image of its partner's pose (a :class:`Strategy` option) and its chain at the climbing
   reference; the previous posture; the stance's reference posture; the first guess carried to
-  the contacts without clearances. A stance none of them solves is re-planned with the stances
+  the contacts without clearances; for the stance with both hands on the rung grasped from the
+  floor, the posture that chose that rung (:func:`plan_climb`). A stance none of them solves is re-planned with the stances
   before it (:func:`_repair`), and the whole sequence is tried again with the next
   :class:`Strategy` when that fails too.
 * ``"global"``: the postures of consecutive stances solved as one problem
@@ -38,7 +39,12 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import pinocchio as pin
 
-from expert.climbing_pattern import ClimbingPattern, climbing_sequence, resolve_pattern
+from expert.climbing_pattern import (
+    ClimbingPattern,
+    climbing_sequence,
+    grasp_rung_candidates,
+    resolve_pattern,
+)
 from expert.collision_geometry import CollisionGeometry
 from expert.global_posture_generator import generate_postures
 from expert.plan import Plan, PlannedContact, PlannedStance
@@ -56,9 +62,17 @@ from expert.posture_generator import (
 )
 from expert.robot_model import RobotModel
 from expert.stance_problem import contact_target, stance_problem
-from expert.stances import LIMB_JOINT_PREFIX, ContactChange, LimbContact, Stance, rung_index
+from expert.stances import (
+    FEET,
+    LIMB_JOINT_PREFIX,
+    ContactChange,
+    LimbContact,
+    Stance,
+    rung_index,
+    rung_surface,
+)
 from models.errors import PlanInfeasibleError, PlanningBudgetError, PlanningError
-from models.ladder_spec import LadderSpec
+from models.ladder_spec import FLOOR, LadderSpec
 from models.stance_geometry import CLIMBING_REFERENCE
 
 __all__ = [
@@ -243,6 +257,9 @@ class _Context:
         # Where the first stance's contacts are, when the robot stands there (q_start): held
         # by every problem of that stance, the global windows' included.
         self.start_placements: dict[str, pin.SE3] = {}
+        # Postures found for stances before their turn in the sequence (the grasp from the
+        # floor): that stance's last guess.
+        self.guesses: dict[Stance, np.ndarray] = {}
 
     def spend(self, result, where: str, stances: int = 1):
         """Counts ``result``'s iterations against the budget, a global solve's times the square
@@ -404,7 +421,8 @@ def _solve_sequential(ctx: _Context, stances: list[Stance], q_start: np.ndarray 
         problem = ctx.problem(stance, fixed, released)
         inits.append(problem.q_ref)
         best = None
-        for q_init in _initial_guesses(ctx, problem, inits, f"stance {index}"):
+        for q_init in _initial_guesses(ctx, problem, inits, f"stance {index}",
+                                       ctx.guesses.get(stance)):
             q_init, lambda_init = q_init if isinstance(q_init, tuple) else (q_init, None)
             result = ctx.solve(problem, q_init, lambda_init, f"stance {index}")
             if result.converged:
@@ -577,16 +595,20 @@ def _carried_up(ladder: LadderSpec, problem: PostureProblem, result: PostureResu
 
 
 def _initial_guesses(ctx: _Context, problem: PostureProblem, inits: list[np.ndarray],
-                     where: str):
+                     where: str, last: np.ndarray | None = None):
     """The guesses to start ``problem`` from, lazily: each of ``inits``, then the first of
     them carried to the contacts without clearances (the clearance rows can hold a limb
-    behind a rung on its way to the next one; from the contacts, they push it out)."""
+    behind a rung on its way to the next one; from the contacts, they push it out), then
+    ``last`` (a posture found for the stance before its turn, :attr:`_Context.guesses`:
+    after the others, which carry on from the choices of the stances before)."""
     yield from inits
     free = replace(problem, clearance_pairs=[])
     first = inits[0][0] if isinstance(inits[0], tuple) else inits[0]
     result = ctx.solve(free, first, None, where)
     if result.residuals.get("equilibrium", np.inf) < 1.0:
         yield result.q
+    if last is not None:
+        yield last
 
 
 def _released(stances: list[Stance], index: int) -> LimbContact | None:
@@ -667,6 +689,16 @@ def plan_stances(ladder: LadderSpec, stances: list[Stance], *, jaw_stop_rad: flo
         PlanInfeasibleError: a stance without a statically stable posture (its report names
             the stance and the constraint).
     """
+    _check_request(ladder, stances, mode, jaw_stop_rad)
+    settings = settings or PlannerSettings()
+    return _plan_stances(_Context(ladder, jaw_stop_rad, settings, robot), stances, mode,
+                         direction, pattern, q_start, time.perf_counter())
+
+
+def _check_request(ladder: LadderSpec, stances: list[Stance], mode: str,
+                   jaw_stop_rad: float) -> None:
+    """Raises PlanningError for an unknown mode, an empty sequence, stances not one change
+    apart or a contact the robot cannot make on ``ladder``."""
     if mode not in MODES:
         raise PlanningError(f"planning mode {mode!r}; allowed: {MODES}")
     if not stances:
@@ -676,9 +708,14 @@ def plan_stances(ladder: LadderSpec, stances: list[Stance], *, jaw_stop_rad: flo
     for stance in stances:
         for limb in stance.contacts:
             contact_target(ladder, limb, jaw_stop_rad)  # raises on a surface it cannot use
-    settings = settings or PlannerSettings()
-    started = time.perf_counter()
-    ctx = _Context(ladder, jaw_stop_rad, settings, robot)
+
+
+def _plan_stances(ctx: _Context, stances: list[Stance], mode: str, direction: str,
+                  pattern: ClimbingPattern | None, q_start: np.ndarray | None,
+                  started: float) -> Plan:
+    """:func:`plan_stances` within ``ctx`` (its budget, its count of iterations spent), the
+    run having started at ``started`` (``time.perf_counter()``)."""
+    ladder, jaw_stop_rad, settings = ctx.ladder, ctx.jaw_stop_rad, ctx.settings
     solved = None
     reports = []
     for strategy in settings.strategies:
@@ -721,11 +758,51 @@ def plan_climb(ladder: LadderSpec, *, jaw_stop_rad: float, direction: str = "up"
     """Plans climbing ``ladder`` up from the floor to ``target_rung`` (or onto the landing),
     or, with ``direction="down"``, the reverse plan: from there down to the floor.
 
-    See :func:`plan_stances` for the other arguments and the errors."""
+    The hands grasp, from the floor, the first rung of
+    :func:`~expert.climbing_pattern.grasp_rung_candidates` on which a posture holds both
+    clamps with the soles where the robot stands (:func:`_grasp_rung_from_the_floor`, counted
+    in the budget). See :func:`plan_stances` for the other arguments and the errors."""
     if direction not in ("up", "down"):
         raise PlanningError(f"direction {direction!r}; allowed: 'up', 'down'")
+    started = time.perf_counter()
     pattern = resolve_pattern(ladder, pattern)
-    stances = climbing_sequence(ladder, pattern, target_rung, to_landing)
-    plan = plan_stances(ladder, stances, jaw_stop_rad=jaw_stop_rad, mode=mode, direction="up",
-                        pattern=pattern, settings=settings, robot=robot, q_start=q_start)
+    _check_request(ladder, climbing_sequence(ladder, pattern, target_rung, to_landing), mode,
+                   jaw_stop_rad)
+    ctx = _Context(ladder, jaw_stop_rad, settings or PlannerSettings(), robot)
+    grasp = _grasp_rung_from_the_floor(ctx, q_start)
+    stances = climbing_sequence(ladder, pattern, target_rung, to_landing, grasp_rung=grasp)
+    plan = _plan_stances(ctx, stances, mode, "up", pattern, q_start, started)
     return plan.reversed() if direction == "down" else plan
+
+
+def _grasp_rung_from_the_floor(ctx: _Context, q_start: np.ndarray | None) -> int:
+    """The first of :func:`~expert.climbing_pattern.grasp_rung_candidates` on which a
+    posture converges with both clamps anywhere on their sides of the rung and the soles on
+    the floor, held where ``q_start`` puts them (anywhere on the floor without it); the first
+    candidate when none does (its plan then reports what does not hold).
+
+    A rung out of reach for both clamps at once costs the whole search its strategies and
+    repairs (100-270 s on the tasks-v0 ladders that have one) before it fails. The posture
+    found is that stance's last guess (``ctx.guesses``): the one-by-one pass keeps the first
+    clamp where it grasped the rung alone, and from there, on a ladder leaning back 13
+    degrees, no other guess converged (both clamps 6 cm short)."""
+    candidates = grasp_rung_candidates(ctx.ladder)
+    if len(candidates) == 1:
+        return candidates[0]
+    for grasp in candidates:
+        stance = Stance.of(right_foot=FLOOR, left_foot=FLOOR, right_hand=rung_surface(grasp),
+                           left_hand=rung_surface(grasp))
+        problem = ctx.problem(stance, banded=False)
+        inits: list[np.ndarray] = [problem.q_ref]
+        if q_start is not None:
+            placements = _frame_placements(ctx.robot, q_start, problem, stance)
+            problem = ctx.problem(stance, {foot: placements[foot] for foot in FEET},
+                                  banded=False)
+            inits = [q_start, problem.q_ref]
+        where = f"the grasp of rung {grasp} from the floor"
+        for q_init in _initial_guesses(ctx, problem, inits, where):
+            result = ctx.solve(problem, q_init, None, where)
+            if result.converged:
+                ctx.guesses[stance] = result.q
+                return grasp
+    return candidates[0]

@@ -8,6 +8,7 @@ from expert.climbing_pattern import (
     ClimbingPattern,
     climbing_sequence,
     default_pattern,
+    grasp_rung_candidates,
     reverse_sequence,
     user_sequence,
 )
@@ -61,6 +62,29 @@ def test_automatic_sequence_climbs_one_change_at_a_time(name):
                        - ladder.rung_center(level(stance, foot))[2])
                 assert gap <= high + 1e-9, (stance, gap)
     print(f"{name}: pattern {pattern.name}, {len(stances)} stances to rung 4")
+
+
+def test_the_grasp_rung_candidates_start_nearest_the_reaching_height():
+    # The nominal ladder (pitch 0.2625 m): rung 4 at 1.05 m, then rung 5 at 1.31 m; rung 3 at
+    # 0.79 m is below the range.
+    assert grasp_rung_candidates(LADDERS["iso14122"]) == [4, 5]
+    low = LADDERS["iso14122_low"]  # pitch 0.225 m: rungs 4 (0.90), 5 (1.125), 6 (1.35)
+    assert grasp_rung_candidates(low) == [4, 5, 6]
+    for ladder in LADDERS.values():
+        heights = [float(ladder.rung_center(r)[2]) for r in grasp_rung_candidates(ladder)]
+        distances = [abs(h - 1.0) for h in heights]
+        assert distances == sorted(distances)
+        assert all(0.8 <= h <= 1.45 for h in heights[1:])
+
+
+def test_the_hands_grasp_the_rung_asked_for():
+    ladder = LADDERS["iso14122"]
+    stances = climbing_sequence(ladder, target_rung=2, grasp_rung=5)
+    assert stances[2] == Stance.of(right_foot="floor", left_foot="floor", right_hand="rung_5",
+                                   left_hand="rung_5")
+    assert climbing_sequence(ladder, target_rung=2)[2].surface("left_hand") == "rung_4"
+    with pytest.raises(PlanningError, match="grasp rung 11: .* rungs 1..10"):
+        climbing_sequence(ladder, target_rung=2, grasp_rung=11)
 
 
 def test_narrow_ladder_gets_staggered_feet():

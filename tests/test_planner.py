@@ -10,7 +10,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from expert.climbing_pattern import climbing_sequence, user_sequence
+from expert.climbing_pattern import climbing_sequence, grasp_rung_candidates, user_sequence
 from expert.plan import Plan
 from expert.plan_checker import check_plan
 from expert.plan_process import plan_climb_in_fresh_process
@@ -29,6 +29,16 @@ from models.ladder_spec import ladder_preset
 
 JAW_STOP = GRIPPER_PRESETS["firm"].jaw_stop_rad
 ISO = ladder_preset("iso14122")
+# Two ladders of the tasks-v0 suite (LadderMount-v0, randomize=True, seeds 1001 and 1004),
+# rounded: 0.40 m wide with square rungs at 0.271 m, and leaning back 13 degrees with round rungs
+# at 0.225 m.
+NARROW_SQUARE = ISO.replace(angle_deg=84.45, pitch=0.2709, first_rung_height=0.2709,
+                            clear_width=0.4031, rung_profile="square", rung_depth=0.0327,
+                            rung_thickness=0.0327, stringer_depth=0.053,
+                            stringer_thickness=0.0087, friction=0.64)
+LEANING_ROUND = ISO.replace(angle_deg=76.88, pitch=0.2251, first_rung_height=0.2251,
+                            clear_width=0.426, rung_diameter=0.0251, stringer_depth=0.0555,
+                            stringer_thickness=0.0113, friction=0.82)
 
 
 @pytest.fixture(scope="module")
@@ -365,9 +375,9 @@ def test_a_held_clamp_stays_near_where_it_was_held(robot):
 def test_the_expert_plan_does_not_turn_on_rounding():
     """The expert's plan of the default climb to rung 2 (its settings, from half-sitting), and
     the same from half-sitting moved by 1e-9 rad, each in a fresh process: the same SQP
-    iterations (774) and postures within 1e-5 (8e-7 measured). A sole held at the end of its
-    rung once sat exactly on its stringer clearance, a QP row that its contact's rows left no
-    room to move: stance 17 (the left sole leaving rung 1) then needed a repair that took 440
+    iterations (991, 217 of them choosing the grasp rung) and postures within 1e-5 (8e-7
+    measured). A sole held at the end of its rung once sat exactly on its stringer
+    clearance, a QP row that its contact's rows left no room to move: stance 17 (the left sole leaving rung 1) then needed a repair that took 440
     to 1700 SQP iterations with such starts and ran over the 5000-iteration budget on another
     machine; these two plans then differed by 2.8e-4 (SOLE_STRINGER_CLEARANCE_M)."""
     q_start = RobotModel.load().half_sitting()
@@ -384,3 +394,34 @@ def test_the_expert_plan_does_not_turn_on_rounding():
     assert plans[0].sqp_iterations == plans[1].sqp_iterations
     print(f"the expert's climb to rung 2: {plans[0].sqp_iterations} SQP iterations, "
           f"{plans[0].planning_time_s:.1f} s; largest difference {max(differences):.1e}")
+
+
+def test_the_hands_grasp_from_the_floor_a_rung_both_clamps_reach(robot):
+    """On a ladder 0.40 m wide the rung nearest the reaching height, rung 4 at 1.08 m (the
+    shoulders' height), is out of reach for both clamps at once: each shoulder's roll at its
+    inward limit, one clamp stays 11 cm off it (before the planner chose the grasp rung, the
+    mount had no plan: "no statically stable posture for stance 2"). Nor is rung 3, at
+    0.81 m. The planner grasps rung 5, at 1.36 m, and the mount plans."""
+    assert grasp_rung_candidates(NARROW_SQUARE)[:3] == [4, 3, 5]
+    plan = plan_climb(NARROW_SQUARE, jaw_stop_rad=JAW_STOP, target_rung=1,
+                      settings=expert_config("LadderMount-v0").planner,
+                      q_start=robot.half_sitting(), robot=robot)
+    assert plan.stances[2].stance == Stance.of(right_foot="floor", left_foot="floor",
+                                               right_hand="rung_5", left_hand="rung_5")
+    final = plan.stances[-1].stance
+    assert {final.surface("right_foot"), final.surface("left_foot")} <= {"rung_1", "rung_2"}
+    assert check_plan(plan, robot).passed
+
+
+def test_a_posture_found_before_its_stance_is_its_guess(robot):
+    """On a ladder leaning back 13 degrees, rung 4 (0.90 m up, 0.51 m ahead of the waist) is
+    in reach for both clamps, but not from the posture in which the right one grasped it
+    alone: both clamps stayed 6 cm short from every guess of the one-by-one pass, and the
+    mount had no plan. The posture that chose the grasp rung is the stance's guess; it
+    converges."""
+    assert grasp_rung_candidates(LEANING_ROUND)[0] == 4
+    plan = plan_climb(LEANING_ROUND, jaw_stop_rad=JAW_STOP, target_rung=1,
+                      settings=expert_config("LadderMount-v0").planner,
+                      q_start=robot.half_sitting(), robot=robot)
+    assert plan.stances[2].stance.surface("left_hand") == "rung_4"
+    assert check_plan(plan, robot).passed
