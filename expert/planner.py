@@ -34,6 +34,7 @@ Every returned plan has passed :func:`expert.plan_checker.check_plan`. Never imp
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -69,10 +70,9 @@ from expert.stances import (
     LimbContact,
     Stance,
     rung_index,
-    rung_surface,
 )
 from models.errors import PlanInfeasibleError, PlanningBudgetError, PlanningError
-from models.ladder_spec import FLOOR, LadderSpec
+from models.ladder_spec import LadderSpec
 from models.stance_geometry import CLIMBING_REFERENCE
 
 __all__ = [
@@ -388,8 +388,8 @@ def _report(index: int, stances: list[Stance], result: PostureResult) -> Infeasi
                                result.status)
 
 
-def _solve_sequential(ctx: _Context, stances: list[Stance], q_start: np.ndarray | None
-                      ) -> list[tuple[PostureProblem, PostureResult]]:
+def _solve_sequential(ctx: _Context, stances: list[Stance], q_start: np.ndarray | None,
+                      repair: bool = True) -> list[tuple[PostureProblem, PostureResult]]:
     solved: list[tuple[PostureProblem, PostureResult]] = []
     q_previous = q_start
     for index, stance in enumerate(stances):
@@ -432,7 +432,7 @@ def _solve_sequential(ctx: _Context, stances: list[Stance], q_start: np.ndarray 
                 best = result
         if best.converged:
             solved.append((problem, best))
-        elif not _repair(ctx, stances, solved, index, best.q):
+        elif not (repair and _repair(ctx, stances, solved, index, best.q)):
             raise PlanInfeasibleError(_report(index, stances, best))
         q_previous = solved[-1][1].q
     return solved
@@ -769,40 +769,52 @@ def plan_climb(ladder: LadderSpec, *, jaw_stop_rad: float, direction: str = "up"
     _check_request(ladder, climbing_sequence(ladder, pattern, target_rung, to_landing), mode,
                    jaw_stop_rad)
     ctx = _Context(ladder, jaw_stop_rad, settings or PlannerSettings(), robot)
-    grasp = _grasp_rung_from_the_floor(ctx, q_start)
+    grasp = _grasp_rung_from_the_floor(
+        ctx, q_start, lambda rung: climbing_sequence(ladder, pattern, target_rung, to_landing,
+                                                     grasp_rung=rung))
     stances = climbing_sequence(ladder, pattern, target_rung, to_landing, grasp_rung=grasp)
     plan = _plan_stances(ctx, stances, mode, "up", pattern, q_start, started)
     return plan.reversed() if direction == "down" else plan
 
 
-def _grasp_rung_from_the_floor(ctx: _Context, q_start: np.ndarray | None) -> int:
-    """The first of :func:`~expert.climbing_pattern.grasp_rung_candidates` on which a
-    posture converges with both clamps anywhere on their sides of the rung and the soles on
-    the floor, held where ``q_start`` puts them (anywhere on the floor without it); the first
-    candidate when none does (its plan then reports what does not hold).
+def _grasp_rung_from_the_floor(ctx: _Context, q_start: np.ndarray | None,
+                               mount_stances: Callable[[int], list[Stance]]) -> int:
+    """The first of :func:`~expert.climbing_pattern.grasp_rung_candidates` that both clamps
+    reach from the floor, the soles held where ``q_start`` puts them (anywhere on the floor
+    without it): the first candidate when none does (its plan then reports what does not
+    hold). A rung is reached when the first stances of ``mount_stances(rung)`` (standing,
+    the right clamp on it, both) converge one by one from the pass's own guesses, without
+    repairs; or else when a posture with both clamps anywhere on their sides of it does.
+    That posture is then the stance's last guess (``ctx.guesses``): from where the right
+    clamp grasped the rung alone, on a ladder leaning back 13 degrees, no other guess
+    converged (both clamps 6 cm short).
 
-    A rung out of reach for both clamps at once costs the whole search its strategies and
-    repairs (100-270 s on the tasks-v0 ladders that have one) before it fails. The posture
-    found is that stance's last guess (``ctx.guesses``): the one-by-one pass keeps the first
-    clamp where it grasped the rung alone, and from there, on a ladder leaning back 13
-    degrees, no other guess converged (both clamps 6 cm short)."""
+    Why: a rung out of reach for both clamps at once costs the whole search its strategies
+    and repairs (100-270 s on the tasks-v0 ladders that have one) before it fails."""
     candidates = grasp_rung_candidates(ctx.ladder)
     if len(candidates) == 1:
         return candidates[0]
     for grasp in candidates:
-        stance = Stance.of(right_foot=FLOOR, left_foot=FLOOR, right_hand=rung_surface(grasp),
-                           left_hand=rung_surface(grasp))
-        problem = ctx.problem(stance, banded=False)
+        first = mount_stances(grasp)[:3]
+        try:
+            _solve_sequential(ctx, first, q_start, repair=False)
+            return grasp
+        except PlanInfeasibleError:
+            pass
+        finally:
+            ctx.farthest_stance = 0
+        both = first[-1]
+        problem = ctx.problem(both, banded=False)
         inits: list[np.ndarray] = [problem.q_ref]
         if q_start is not None:
-            placements = _frame_placements(ctx.robot, q_start, problem, stance)
-            problem = ctx.problem(stance, {foot: placements[foot] for foot in FEET},
+            placements = _frame_placements(ctx.robot, q_start, problem, both)
+            problem = ctx.problem(both, {foot: placements[foot] for foot in FEET},
                                   banded=False)
             inits = [q_start, problem.q_ref]
         where = f"the grasp of rung {grasp} from the floor"
         for q_init in _initial_guesses(ctx, problem, inits, where):
             result = ctx.solve(problem, q_init, None, where)
             if result.converged:
-                ctx.guesses[stance] = result.q
+                ctx.guesses[both] = result.q
                 return grasp
     return candidates[0]

@@ -375,7 +375,7 @@ def test_a_held_clamp_stays_near_where_it_was_held(robot):
 def test_the_expert_plan_does_not_turn_on_rounding():
     """The expert's plan of the default climb to rung 2 (its settings, from half-sitting), and
     the same from half-sitting moved by 1e-9 rad, each in a fresh process: the same SQP
-    iterations (991, 217 of them choosing the grasp rung) and postures within 1e-5 (8e-7
+    iterations (1088, 314 of them choosing the grasp rung) and postures within 1e-5 (8e-7
     measured). A sole held at the end of its rung once sat exactly on its stringer
     clearance, a QP row that its contact's rows left no room to move: stance 17 (the left sole leaving rung 1) then needed a repair that took 440
     to 1700 SQP iterations with such starts and ran over the 5000-iteration budget on another
