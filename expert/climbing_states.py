@@ -49,6 +49,12 @@ FORCE_FIELDS = {"right_foot": ("wrench_right_ankle", "r_ankle_ft"),
                 "right_hand": ("wrench_right_wrist", "r_wrist_ft"),
                 "left_hand": ("wrench_left_wrist", "l_wrist_ft")}
 COLLISION_SECURITY_M = 0.005  # the planner keeps 0.01 m: half of it for the model's tracking
+# The head has no business near the ladder, and the model's head is off the real one by more
+# than that: on LadderMount-v0 (seed 1004, a ladder leaning back 13 degrees) the real head
+# touched the left stringer in the right foot's transfer where the model's was 16.6 mm from
+# it (7-17 mm off it all along the transfer), and the head pitch servo switched off; with
+# 25 mm it mounts.
+HEAD_COLLISION_SECURITY_M = 0.025
 COLLISION_INFLUENCE_M = 0.05
 # A limb's position target moves this fast per newton between the force sensed on it and its
 # target force (ForceAdmittance; ShutClamp.give_way, towards zero).
@@ -182,7 +188,8 @@ class ClimbContext:
             FrameOrientationTask(robot, "waist", robot.data.oMf[robot.frame_id("waist")]
                                  .rotation.copy(), weight=10.0, stiffness=20.0),
             CollisionConstraint([], influence_m=COLLISION_INFLUENCE_M,
-                                security_m=COLLISION_SECURITY_M, ladder=plan.ladder))
+                                security_m=COLLISION_SECURITY_M, ladder=plan.ladder,
+                                security_by_geom={"head": HEAD_COLLISION_SECURITY_M}))
         controller.add_task("posture", context.posture)
         controller.add_task("com", context.com)
         controller.add_task("waist", context.waist)

@@ -237,6 +237,30 @@ def test_rows_are_velocity_dampers(robot, on_ladder):
     assert constraint.compute_rows(context).A.shape == (0, robot.nv + 7)
 
 
+def test_a_geom_can_keep_a_larger_security_distance(robot, on_ladder):
+    """``security_by_geom``: the pair takes its geom's delta_s, and its delta_i grows by as
+    much (the head keeps 25 mm in the climbing states)."""
+    ladder, q, stance = on_ladder
+    near = ("r_shin", f"rung_{stance.right_foot + 1}")
+    constraint = CollisionConstraint([near], influence_m=0.05, security_m=0.005, damping=0.5,
+                                     ladder=ladder, tilt_rad=0.0,
+                                     security_by_geom={"r_shin": 0.02})
+    assert constraint.pair_security(*near) == pytest.approx((0.02, 0.065))
+    assert constraint.pair_security("head", "rung_1") == pytest.approx((0.005, 0.05))
+    v = np.random.default_rng(4).normal(0.0, 0.2, robot.nv)
+    robot.update(q, v)
+    context = type("Context", (), {"robot": robot, "dt": 0.005, "n_x": robot.nv + 7})()
+    rows = constraint.compute_rows(context)
+    witness = constraint.distances[near]
+    row, drift = constraint.witness_terms(robot, *near, witness)
+    expected = -0.5 * (witness.distance - 0.02) / 0.045 - row @ v - 0.005 * drift
+    assert rows.lower[0] == pytest.approx(min(expected, -row @ v - 0.005 * drift))
+    with pytest.raises(ControllerError, match="'rung_1' is not a robot geom"):
+        CollisionConstraint([], ladder=ladder, security_by_geom={"rung_1": 0.02})
+    with pytest.raises(ControllerError, match=r"security_by_geom\['head'\] = nan"):
+        CollisionConstraint([], ladder=ladder, security_by_geom={"head": float("nan")})
+
+
 def test_controller_places_the_jaw_geoms_at_the_sensed_angles():
     env = gym.make("LadderMount-v0")
     obs, info = env.reset(seed=0)

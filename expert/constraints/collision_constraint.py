@@ -32,7 +32,7 @@ clamp jaws' geoms follow ``geometry.set_jaw_angles`` (the reduced model locks th
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 
 import numpy as np
 import pinocchio as pin
@@ -58,6 +58,9 @@ class CollisionConstraint(Constraint):
             ControllerError listing the existing ones.
         influence_m: delta_i [m], the distance below which a pair's row is active.
         security_m: delta_s [m], the distance never entered.
+        security_by_geom: robot geom name -> its own delta_s [m] against everything, where
+            larger than ``security_m`` (each pair takes the larger of its geoms'); its
+            influence distance grows by as much, so its damper acts over the same band.
         damping: xi [m/s]. Over a period T the distance shrinks at most by
             T xi (delta - delta_s) / (delta_i - delta_s): keep T xi < delta_i - delta_s.
         ladder: the ladder (LadderSpec) the shapes are built from, if ``geometry`` is None.
@@ -73,7 +76,8 @@ class CollisionConstraint(Constraint):
     def __init__(self, pairs: Iterable[tuple[str, str]], influence_m: float = 0.05,
                  security_m: float = 0.005, damping: float = 0.5, *,
                  ladder: LadderSpec | None = None,
-                 geometry: CollisionGeometry | None = None, tilt_rad: float = 0.1) -> None:
+                 geometry: CollisionGeometry | None = None, tilt_rad: float = 0.1,
+                 security_by_geom: Mapping[str, float] | None = None) -> None:
         if not (0.0 <= security_m < influence_m):
             raise ControllerError(f"CollisionConstraint needs 0 <= security_m < influence_m, "
                                   f"got {security_m} and {influence_m}")
@@ -84,6 +88,16 @@ class CollisionConstraint(Constraint):
         self.security = float(security_m)
         self.damping = float(damping)
         self.tilt_rad = float(tilt_rad)
+        self.security_by_geom: dict[str, float] = {}
+        for name, security in (security_by_geom or {}).items():
+            self.geometry.check_name(name)
+            if not self.geometry.is_robot(name):
+                raise ControllerError(f"security_by_geom: {name!r} is not a robot geom; robot "
+                                      f"geoms: {self.geometry.robot_names}")
+            if not (np.isfinite(security) and security >= 0.0):
+                raise ControllerError(f"security_by_geom[{name!r}] = {security}: must be a "
+                                      "finite distance >= 0 [m]")
+            self.security_by_geom[name] = float(security)
         self.pairs: list[tuple[str, str]] = []
         for pair in pairs:
             first, second = pair
@@ -102,6 +116,13 @@ class CollisionConstraint(Constraint):
         # pair -> (the tick they were found, the extreme points in the robot geom's frame)
         self._extreme_points_found: dict[tuple[str, str], tuple[int, list[np.ndarray]]] = {}
 
+    def pair_security(self, first: str, second: str) -> tuple[float, float]:
+        """(delta_s, delta_i) [m] of the pair: ``security_m`` and ``influence_m``, both raised
+        by the larger of its geoms' ``security_by_geom`` excess."""
+        security = max(self.security, self.security_by_geom.get(first, 0.0),
+                       self.security_by_geom.get(second, 0.0))
+        return security, self.influence + security - self.security
+
     def pair_distances(self, robot) -> dict[tuple[str, str], PairDistance]:
         """Every pair's distance at the model's last update()."""
         return {pair: self.geometry.distance(robot.data, *pair) for pair in self.pairs}
@@ -116,7 +137,7 @@ class CollisionConstraint(Constraint):
         for first, second in self.pairs:
             column = geometry.ladder_index.get(second)
             if (column is not None and bounds[geometry.robot_geometry_index[first], column]
-                    >= self.influence):
+                    >= self.pair_security(first, second)[1]):
                 continue
             near[(first, second)] = geometry.distance(robot.data, first, second)
         return near
@@ -199,16 +220,17 @@ class CollisionConstraint(Constraint):
         nv, dt = robot.nv, context.dt
         self.distances = self.near_pair_distances(robot)
         rows, lower, cache = [], [], {}
-        scale = self.damping / (self.influence - self.security)
         for (first, second), result in self.distances.items():
-            if result.distance >= self.influence:
+            security, influence = self.pair_security(first, second)
+            if result.distance >= influence:
                 continue
+            scale = self.damping / (influence - security)
             witnesses = [result]
             if self.tilt_rad > 0.0:
                 witnesses += self.geometry.witnesses_at(
                     robot.data, first, second,
                     self._extreme_points(robot, first, second, result), result,
-                    below=self.influence)
+                    below=influence)
             for witness in witnesses:
                 row, drift = self.witness_terms(robot, first, second, witness, cache)
                 rows.append(dt * row)
@@ -217,7 +239,7 @@ class CollisionConstraint(Constraint):
                 # clamp cannot move away, and the QP had no solution (proxsuite spent seconds
                 # a tick finding none); pushing only the closest point out switched the wrist
                 # pitch's servo off (LadderClimb-v0, 0.60 m, firm, seed 0, 58.5 s).
-                speed = min(-scale * (witness.distance - self.security), 0.0)
+                speed = min(-scale * (witness.distance - security), 0.0)
                 lower.append(speed + (-row @ robot.v - dt * drift))
         A = np.zeros((len(rows), context.n_x))
         if rows:
