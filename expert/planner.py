@@ -16,9 +16,9 @@ Two modes:
   mirror image of its partner's pose (a :class:`Strategy` option) and its chain at the climbing
   reference; the previous posture; the stance's reference posture; the first guess carried to
   the contacts without clearances; for the stance with both hands on the rung grasped from the
-  floor, the posture that chose that rung (:func:`plan_climb`). A stance none of them solves is re-planned with the stances
-  before it (:func:`_repair`), and the whole sequence is tried again with the next
-  :class:`Strategy` when that fails too.
+  floor, the posture that chose that rung (:func:`plan_climb`). A stance none of them solves
+  is re-planned with the stances before it (:func:`_repair`), and the whole sequence is tried
+  again with the next :class:`Strategy` when that fails too.
 * ``"global"``: the postures of consecutive stances solved as one problem
   (:func:`expert.global_posture_generator.generate_postures`), every contact on its surface's
   model and the contacts that consecutive stances share linked. It starts from the sequential
