@@ -37,6 +37,7 @@ __all__ = [
     "climbing_sequence",
     "default_pattern",
     "grasp_rung_candidates",
+    "hand_above_foot_window",
     "resolve_pattern",
     "reverse_sequence",
     "user_sequence",
@@ -170,11 +171,24 @@ def _height(ladder: LadderSpec, surface: str | None) -> float:
     return ladder.landing_height if surface == LANDING else float(ladder.rung_center(level)[2])
 
 
+def hand_above_foot_window(ladder: LadderSpec, pattern: ClimbingPattern) -> tuple[float, float]:
+    """``pattern.hand_above_foot_m`` with its most raised, where needed, to the least plus a
+    hand's and a foot's step (rungs times the pitch). On a narrower window some pitches let
+    neither move: with ``one_rung``'s (0.85, 1.35) m at a pitch of 0.28 m, hands 4 rungs above
+    the feet may not go up (5 rungs, 1.40 m) nor the feet (3 rungs, 0.84 m), and the sequence
+    stalled after the mount (tasks-v0 seed 1001's ladder, at 0.271 m, the same)."""
+    hand_step = max(rungs for limb, rungs in pattern.moves if limb in HANDS)
+    foot_step = max(rungs for limb, rungs in pattern.moves if limb in FEET)
+    low, high = pattern.hand_above_foot_m
+    return low, max(high, low + (hand_step + foot_step) * ladder.pitch + 1e-9)
+
+
 def _reaches(ladder: LadderSpec, pattern: ClimbingPattern, stance: Stance, limb: str) -> bool:
     """Whether ``limb``, just moved up, keeps to ``pattern.hand_above_foot_m``: a hand at most
     the most above every foot, a foot at least the least below every hand (the hands lead,
-    the feet follow: a move that closes on the window from outside is fine)."""
-    low, high = pattern.hand_above_foot_m
+    the feet follow: a move that closes on the window from outside is fine), the window as
+    wide as :func:`hand_above_foot_window` makes it on ``ladder``."""
+    low, high = hand_above_foot_window(ladder, pattern)
     others = FEET if limb in HANDS else HANDS
     mine = _height(ladder, stance.surface(limb))
     heights = [_height(ladder, stance.surface(o)) for o in others if stance.surface(o)]

@@ -9,6 +9,7 @@ from expert.climbing_pattern import (
     climbing_sequence,
     default_pattern,
     grasp_rung_candidates,
+    hand_above_foot_window,
     reverse_sequence,
     user_sequence,
 )
@@ -25,6 +26,8 @@ LADDERS = {
     "hrp2_2014": ladder_preset("hrp2_2014"),
     "scaffold": ladder_preset("scaffold"),
     "narrow": ladder_preset("iso14122").replace(clear_width=0.30),
+    # A pitch at which one_rung's window, as the pattern gives it, let no limb move.
+    "iso14122_0.28": ladder_preset("iso14122").replace(pitch=0.28, first_rung_height=0.28),
 }
 
 
@@ -44,7 +47,7 @@ def test_automatic_sequence_climbs_one_change_at_a_time(name):
         assert len(after.contacts) >= 3 or len(before.contacts) == 2 or after is stances[1]
     final = stances[-1]
     assert min(level(final, f) for f in FEET) >= 4
-    high = pattern.hand_above_foot_m[1]
+    high = hand_above_foot_window(ladder, pattern)[1]
     for stance in stances[6:]:
         assert max(level(stance, h) for h in HANDS if stance.surface(h)) <= ladder.n_rungs
         if ladder.clear_width < 0.32:  # two soles do not fit on one rung
@@ -85,6 +88,22 @@ def test_the_hands_grasp_the_rung_asked_for():
     assert climbing_sequence(ladder, target_rung=2)[2].surface("left_hand") == "rung_4"
     with pytest.raises(PlanningError, match="grasp rung 11: .* rungs 1..10"):
         climbing_sequence(ladder, target_rung=2, grasp_rung=11)
+
+
+def test_the_window_holds_a_hand_and_a_foot_step():
+    one_rung = CLIMBING_PATTERNS["one_rung"]
+    assert one_rung.hand_above_foot_m == (0.85, 1.35)
+    # At the nominal pitch (0.2625 m) a hand's and a foot's step are 0.525 m: the most is
+    # raised by 25 mm, and no rung lies between 1.35 and 1.375 m above a foot, so the
+    # sequence is the one the pattern's own window gave.
+    assert hand_above_foot_window(LADDERS["iso14122"], one_rung)[1] == pytest.approx(1.375)
+    assert hand_above_foot_window(LADDERS["iso14122_low"], one_rung) == (0.85, 1.35)
+    assert hand_above_foot_window(LADDERS["iso14122_0.28"], one_rung)[1] == pytest.approx(1.41)
+    hands_first = CLIMBING_PATTERNS["hands_first"]  # feet 2 rungs a step: 3 steps <= 0.9 m
+    assert hand_above_foot_window(LADDERS["iso14122_high"], hands_first) == pytest.approx(
+        (0.6, 1.5))
+    # With (0.85, 1.35) m as given, the 0.28 m ladder's sequence stalled after the mount (the
+    # hands 4 rungs up); test_automatic_sequence_climbs_one_change_at_a_time climbs it.
 
 
 def test_narrow_ladder_gets_staggered_feet():
