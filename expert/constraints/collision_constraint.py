@@ -98,6 +98,10 @@ class CollisionConstraint(Constraint):
                 raise ControllerError(f"security_by_geom[{name!r}] = {security}: must be a "
                                       "finite distance >= 0 [m]")
             self.security_by_geom[name] = float(security)
+        # Per robot geom with its own security, its pairs' delta_i (the broad phase runs over
+        # every pair each tick: one lookup, not a pair_security call).
+        self._influence_by_geom = {name: self.pair_security(name, name)[1]
+                                   for name in self.security_by_geom}
         self.pairs: list[tuple[str, str]] = []
         for pair in pairs:
             first, second = pair
@@ -137,7 +141,7 @@ class CollisionConstraint(Constraint):
         for first, second in self.pairs:
             column = geometry.ladder_index.get(second)
             if (column is not None and bounds[geometry.robot_geometry_index[first], column]
-                    >= self.pair_security(first, second)[1]):
+                    >= self._influence_by_geom.get(first, self.influence)):
                 continue
             near[(first, second)] = geometry.distance(robot.data, first, second)
         return near
