@@ -20,6 +20,11 @@ import pathlib
 from ladder_env.benchmark import evaluate, markdown_table, write_report
 from ladder_env.suites import get_suite
 
+# An expert in its safe hold can no longer succeed: its episode ends this long after it gave
+# up (a fall or servo-off meanwhile still counts) instead of at the climbing tasks' 360-900 s
+# time limits, which took a held episode 8 minutes of wall time.
+STOP_AFTER_GIVE_UP_S = 10.0
+
 
 def target(suite_name: str, condition) -> float:
     """The issue's success target for a condition."""
@@ -36,13 +41,18 @@ def main() -> None:
     parser.add_argument("--plan-cache", default="out/plans")
     parser.add_argument("--max-steps", type=int, default=None)
     parser.add_argument("--only", default=None, help="conditions whose name contains this")
+    parser.add_argument("--stop-after-give-up", type=float, default=STOP_AFTER_GIVE_UP_S,
+                        metavar="S", help="end an episode S seconds after the expert gave up "
+                        "(its safe hold; a negative value: run to the time limit)")
     parser.add_argument("--out", default="out/expert_success")
     args = parser.parse_args()
     suite = get_suite(args.suite)
     if args.only is not None:
         suite = suite.only(args.only)
+    stop = args.stop_after_give_up if args.stop_after_give_up >= 0 else None
     report = evaluate("expert", suite, args.episodes, workers=args.workers,
-                      plan_cache_dir=args.plan_cache, max_steps=args.max_steps)
+                      plan_cache_dir=args.plan_cache, max_steps=args.max_steps,
+                      stop_after_give_up_s=stop)
     write_report(report, pathlib.Path(args.out))
     print(markdown_table(report))
     print("| condition | success | target | met | s/rung | RTF |")

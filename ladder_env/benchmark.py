@@ -111,17 +111,20 @@ def _make_policy(policy_spec: str | Callable[[Any], Policy], env,
 
 def _condition_episodes(job: tuple) -> list[EpisodeResult]:
     """Worker: the episodes of one condition over some seeds (one environment, one policy)."""
-    condition, policy_spec, seeds, max_steps, plan_cache_dir = job
+    condition, policy_spec, seeds, max_steps, plan_cache_dir, stop_after_give_up_s = job
     env = condition.make()
     policy = _make_policy(policy_spec, env, plan_cache_dir)
-    results = [run_episode(env, policy, seed, max_steps=max_steps) for seed in seeds]
+    results = [run_episode(env, policy, seed, max_steps=max_steps,
+                           linger_after_policy_failure_s=stop_after_give_up_s)
+               for seed in seeds]
     env.close()
     return results
 
 
 def evaluate(policy_spec: str | Callable[[Any], Policy], suite: Suite, episodes: int, *,
              max_steps: int | None = None, workers: int = 1,
-             plan_cache_dir: str | None = None, progress: bool = True) -> dict[str, Any]:
+             plan_cache_dir: str | None = None, progress: bool = True,
+             stop_after_give_up_s: float | None = None) -> dict[str, Any]:
     """Runs the policy over every condition of ``suite``, ``episodes`` seeds each.
 
     Args:
@@ -132,6 +135,10 @@ def evaluate(policy_spec: str | Callable[[Any], Policy], suite: Suite, episodes:
             the process: it depends on its seed only).
         plan_cache_dir: the expert's plans are kept there as JSON, shared by the workers and
             by later runs.
+        stop_after_give_up_s: end an episode this long [s] after the policy reports that it
+            gave up (its ``failure`` attribute: the expert holding its contacts for good),
+            instead of at the time limit: it can no longer succeed, and a fall or servo-off
+            within that time still counts (None: run to the time limit; the report says).
 
     Returns:
         The report: the suite, the policy, per-condition summaries and every episode.
@@ -143,15 +150,19 @@ def evaluate(policy_spec: str | Callable[[Any], Policy], suite: Suite, episodes:
     for name, value in (("episodes", episodes), ("workers", workers)):
         if not isinstance(value, int) or value < 1:
             raise InvalidEnvOptionError(f"{name}={value!r} must be an integer >= 1")
+    if stop_after_give_up_s is not None and not stop_after_give_up_s >= 0:
+        raise InvalidEnvOptionError(f"stop_after_give_up_s={stop_after_give_up_s!r} must be "
+                                    ">= 0 s or None")
     if workers > 1 and not isinstance(policy_spec, str):
         raise InvalidEnvOptionError("workers > 1 needs the policy by name (a factory does not "
                                     "cross processes)")
     report: dict[str, Any] = dict(
         report_version=REPORT_VERSION, suite=suite.describe(),
         policy=policy_spec if isinstance(policy_spec, str) else repr(policy_spec),
-        episodes_per_condition=episodes, max_steps=max_steps, versions=_versions(),
-        conditions=[])
-    jobs = [(index, (condition, policy_spec, (seed,), max_steps, plan_cache_dir))
+        episodes_per_condition=episodes, max_steps=max_steps,
+        stop_after_give_up_s=stop_after_give_up_s, versions=_versions(), conditions=[])
+    jobs = [(index, (condition, policy_spec, (seed,), max_steps, plan_cache_dir,
+                     stop_after_give_up_s))
             for index, condition in enumerate(suite.conditions)
             for seed in range(condition.seed_base, condition.seed_base + episodes)]
     results: dict[int, list[EpisodeResult]] = {i: [] for i in range(len(suite.conditions))}
@@ -180,7 +191,9 @@ def markdown_table(report: dict[str, Any]) -> str:
     """The report's summaries as a markdown table."""
     lines = [f"Suite `{report['suite']['name']}`, policy `{report['policy']}`, "
              f"{report['episodes_per_condition']} episodes per condition"
-             + (f", cut at {report['max_steps']} steps" if report["max_steps"] else "") + ".",
+             + (f", cut at {report['max_steps']} steps" if report["max_steps"] else "")
+             + (f", ended {report['stop_after_give_up_s']:g} s after the policy gave up"
+                if report.get("stop_after_give_up_s") is not None else "") + ".",
              "",
              "| condition | success | 95% CI | rungs | s/rung | falls | servo-offs | "
              "grasp losses | peak torque | energy [J] | RTF |",

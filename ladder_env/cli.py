@@ -104,7 +104,7 @@ def bench(args: argparse.Namespace) -> int:
         suite = suite.only(args.only)
     report = evaluate(args.policy, suite, args.episodes, max_steps=args.max_steps,
                       workers=args.workers, plan_cache_dir=args.plan_cache,
-                      progress=not args.quiet)
+                      progress=not args.quiet, stop_after_give_up_s=args.stop_after_give_up)
     paths = write_report(report, pathlib.Path(args.out))
     print(markdown_table(report))
     print("\n".join(f"{kind}: {path}" for kind, path in paths.items()))
@@ -199,6 +199,10 @@ def build_parser() -> argparse.ArgumentParser:
                               help="processes running episodes in parallel")
     bench_parser.add_argument("--plan-cache", default=None,
                               help="folder keeping the expert's plans (shared, reused)")
+    bench_parser.add_argument("--stop-after-give-up", type=_positive(float), default=None,
+                              metavar="S",
+                              help="end an episode S seconds after the policy gave up (the "
+                                   "expert's safe hold; default: at the time limit)")
     bench_parser.add_argument("--out", default="out/bench", help="output folder")
     bench_parser.add_argument("--quiet", action="store_true", help="no progress bar")
     bench_parser.set_defaults(run=bench)

@@ -89,6 +89,40 @@ def test_harness_takes_any_callable_policy():
     assert "cut at 50 steps" in markdown_table(report)
 
 
+class GivesUpAfter(HoldPolicy):
+    """Holds still, and after ``steps`` steps says it gave up (as the expert's safe hold)."""
+
+    def __init__(self, env, steps: int) -> None:
+        super().__init__(env)
+        self.steps, self.failure = steps, ""
+
+    def reset(self, observation, info):
+        super().reset(observation, info)
+        self.taken, self.failure = 0, ""
+
+    def act(self, observation):
+        self.taken += 1
+        if self.taken >= self.steps:
+            self.failure = "transfer_blocked: a test's"
+        return super().act(observation)
+
+
+def test_the_harness_can_end_an_episode_after_the_policy_gave_up():
+    suite = Suite("one-v0", "", (TINY_SUITE.conditions[0],))
+    report = evaluate(lambda env: GivesUpAfter(env, 40), suite, episodes=1, max_steps=400,
+                      progress=False, stop_after_give_up_s=0.5)
+    episode = report["conditions"][0]["episodes"][0]
+    assert episode["steps"] == 40 + 100  # 0.5 s of 5 ms steps after it gave up
+    assert episode["policy_failure"] == "transfer_blocked: a test's"
+    assert "ended 0.5 s after the policy gave up" in markdown_table(report)
+    # Without it the episode runs to its limit.
+    held = evaluate(lambda env: GivesUpAfter(env, 40), suite, episodes=1, max_steps=400,
+                    progress=False)
+    assert held["conditions"][0]["episodes"][0]["steps"] == 400
+    with pytest.raises(InvalidEnvOptionError, match="stop_after_give_up_s=-1"):
+        evaluate("random", suite, episodes=1, progress=False, stop_after_give_up_s=-1)
+
+
 def test_suites_are_versioned_and_name_registered_environments():
     for name, suite in SUITES.items():
         assert name.endswith("-v0") and suite.name == name
