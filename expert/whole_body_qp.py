@@ -26,6 +26,15 @@ INFINITY = 1e20
 # with no solution run 285 000 iterations (8 s) before it gave up; a solvable one here needs a
 # few.
 MAX_INNER_ITERATIONS = 20
+MAX_ITERATIONS = 200  # outer iterations of a solve
+# After this many failed solves in a row a solve gets only MAX_ITERATIONS_WHILE_FAILING, but
+# every FAILED_SOLVES_BEFORE_CAP-th the whole budget, until one succeeds: a QP with no solution
+# tick after tick spent its whole budget each time (about 3000 iterations, 0.2 s a tick; an
+# episode of LadderMount-v0 took 20 minutes of wall time for 10 s of its safe hold). The full
+# solves bound how long a QP that has a solution again stays failed: warm-started from a failed
+# solve, a capped one may not get there.
+FAILED_SOLVES_BEFORE_CAP = 10
+MAX_ITERATIONS_WHILE_FAILING = 20
 PROXQP_SOLVED = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
 
 
@@ -153,6 +162,7 @@ class WholeBodyQP:
         self.contacts: dict[str, Contact] = {}
         self._solver = None
         self._dims = None
+        self.failed_in_a_row = 0  # solves that failed since the last one that succeeded
 
     # -- run-time changes ---------------------------------------------------------------------
     def add_task(self, name: str, task: Task) -> None:
@@ -202,8 +212,10 @@ class WholeBodyQP:
         x = None if results is None else np.asarray(results.x)
         if (results is None or results.info.status != PROXQP_SOLVED
                 or not np.isfinite(x).all()):
+            self.failed_in_a_row += 1
             return QPSolution(QPStatus.FAILED, np.zeros(nv), np.zeros(n_x - nv),
                               np.zeros(nv - 6), 0 if results is None else int(results.info.iter))
+        self.failed_in_a_row = 0
         qdd, lam = x[:nv], x[nv:]
         generalized = (robot.data.M @ qdd + robot.data.nle
                        - context.contact_force_jacobian_transpose() @ lam)
@@ -226,7 +238,6 @@ class WholeBodyQP:
                 n_x, A.shape[0], C.shape[0], True,
                 dense_backend=proxsuite.proxqp.dense.DenseBackend.PrimalDualLDLT)
             self._solver.settings.eps_abs = 1e-6
-            self._solver.settings.max_iter = 200
             self._solver.settings.max_iter_in = MAX_INNER_ITERATIONS
             self._solver.settings.verbose = False
             self._solver.init(H, g, A, b, C, l, u, l_box, u_box)
@@ -235,5 +246,9 @@ class WholeBodyQP:
             self._solver.settings.initial_guess = (
                 proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT)
             self._solver.update(H, g, A, b, C, l, u, l_box, u_box)
+        capped = (self.failed_in_a_row >= FAILED_SOLVES_BEFORE_CAP
+                  and self.failed_in_a_row % FAILED_SOLVES_BEFORE_CAP != 0)
+        self._solver.settings.max_iter = (MAX_ITERATIONS_WHILE_FAILING if capped
+                                          else MAX_ITERATIONS)
         self._solver.solve()
         return self._solver.results

@@ -29,7 +29,13 @@ from expert.constraints import (
 from expert.contacts import sole_on_plane
 from expert.controller import FALLBACK_DAMPING, Controller
 from expert.tasks import ComTask, FrameOrientationTask, PostureTask
-from expert.whole_body_qp import QPSolution, QPStatus
+from expert.whole_body_qp import (
+    FAILED_SOLVES_BEFORE_CAP,
+    MAX_INNER_ITERATIONS,
+    MAX_ITERATIONS_WHILE_FAILING,
+    QPSolution,
+    QPStatus,
+)
 from ladder_env.observation_layout import observation_structure
 from models.errors import InvalidObservationError
 
@@ -272,6 +278,33 @@ def test_infeasible_qp_falls_back_damps_and_recovers(env, observation, case):
                                      ContradictoryContactRows())
     else:
         run_infeasible_then_feasible(env, controller, obs, ContactConstraint, None)
+
+
+def test_a_qp_failing_tick_after_tick_gets_few_iterations_until_it_solves(env, observation):
+    controller, obs = moving_controller(env, observation)
+    constraints = controller.qp.constraints
+    index = next(i for i, c in enumerate(constraints) if isinstance(c, ContactConstraint))
+    feasible, constraints[index] = constraints[index], ContradictoryContactRows()
+    iterations = []
+    for _ in range(2 * FAILED_SOLVES_BEFORE_CAP + 5):
+        obs, _, terminated, _, _ = env.step(controller.step(obs))
+        assert controller.diagnostics.status is QPStatus.FAILED and not terminated
+        iterations.append(controller.diagnostics.qp_iterations)
+    assert controller.qp.failed_in_a_row == 2 * FAILED_SOLVES_BEFORE_CAP + 5
+    # proxsuite counts inner iterations: a solve under the cap makes at most this many.
+    capped = MAX_ITERATIONS_WHILE_FAILING * MAX_INNER_ITERATIONS
+    assert max(iterations[:FAILED_SOLVES_BEFORE_CAP]) > capped, iterations  # measured 1129
+    under_cap = [n for k, n in enumerate(iterations)
+                 if k >= FAILED_SOLVES_BEFORE_CAP and k % FAILED_SOLVES_BEFORE_CAP != 0]
+    assert max(under_cap) <= capped, iterations
+    # Solvable again, it solves within FAILED_SOLVES_BEFORE_CAP ticks (on the next full solve).
+    constraints[index] = feasible
+    for tick in range(FAILED_SOLVES_BEFORE_CAP):
+        obs, _, _, _, _ = env.step(controller.step(obs))
+        if controller.diagnostics.status is QPStatus.SOLVED:
+            break
+    assert controller.diagnostics.status is QPStatus.SOLVED, tick
+    assert controller.qp.failed_in_a_row == 0
 
 
 def test_rows_with_lower_above_upper_are_a_failed_qp(env, observation):
