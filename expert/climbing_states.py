@@ -30,6 +30,7 @@ from expert.constraints import CollisionConstraint
 from expert.controller import Controller
 from expert.fsm import DONE, State
 from expert.gripper_force_control import GripperForceControl
+from expert.online_postures import OnlinePostures
 from expert.plan import Plan, PlannedContact, PlannedStance
 from expert.robot_model import BODY_JOINTS
 from expert.sole_load_control import SoleLoadControl
@@ -168,6 +169,9 @@ class ClimbContext:
     clamp_force_targets: dict[str, np.ndarray] = field(default_factory=dict)
     # Per held clamp, the turn about its bar against its wrist pitch's torque.
     wrist_torques: dict[str, WristTorqueControl] = field(default_factory=dict)
+    # Solves a planned posture again for the contacts where the model holds them (None: the
+    # shifts go to the plan's postures).
+    online_postures: OnlinePostures | None = None
 
     @classmethod
     def on_planned_stance(cls, controller: Controller, plan: Plan, index: int,
@@ -451,6 +455,38 @@ class ClimbContext:
         offset = self.com.error_offset + self.feet_feedback_gain * rate * self.controller.dt
         self.com.error_offset = np.clip(offset, -FEET_FEEDBACK_MAX_M, FEET_FEEDBACK_MAX_M)
 
+    # -- postures -----------------------------------------------------------------------------
+    def online_posture(self, planned: PlannedStance, unloaded: str | None = None
+                       ) -> np.ndarray | None:
+        """(nq,) ``planned``'s posture solved again (:attr:`online_postures`) for its contacts
+        where the model holds them now, from the model's posture, ``unloaded`` carrying no
+        force; a held clamp may turn about its bar only while a sole stands on a rung (the
+        wrist torque control then turns it as the posture asks). None without
+        ``online_postures``, when the QP does not hold exactly the posture's contacts (the
+        same limbs on the same surfaces: the body's posture while a limb is carried to its
+        contact stays the plan's), or when the solve does not converge (the plan's posture
+        stands)."""
+        if self.online_postures is None:
+            return None
+        surfaces = {limb: self.surfaces.get(limb) for limb in self.controller.qp.contacts}
+        if surfaces != {contact.limb: contact.surface for contact in planned.contacts}:
+            return None
+        held = {contact.limb: self.frame_placement(contact.frame)
+                for contact in planned.contacts}
+        result = self.online_postures.posture(planned, held, self.controller.q, unloaded,
+                                              clamps_turn=self.sole_on_rungs)
+        return result.q.copy() if result.converged else None
+
+    def posture_frame_rotations(self, q: np.ndarray, planned: PlannedStance
+                                ) -> dict[str, np.ndarray]:
+        """limb -> (3, 3) the world rotation of each of ``planned``'s contact frames in
+        posture ``q``."""
+        model = self.robot.model
+        data = model.createData()
+        pin.framesForwardKinematics(model, data, q)
+        return {contact.limb: data.oMf[self.robot.frame_id(contact.frame)].rotation.copy()
+                for contact in planned.contacts}
+
     # -- limb tasks ---------------------------------------------------------------------------
     def limb_task(self, limb: str, frame: str) -> tuple[FramePositionTask, FrameOrientationTask]:
         """The free limb's frame tasks, made at the model's current placement if missing."""
@@ -515,14 +551,22 @@ class ShiftPosture(TimedState):
 
     def __init__(self, posture: PlannedStance, duration_s: float = 1.5, settle_s: float = 0.3,
                  name: str = "shift_posture",
-                 force_targets: dict[str, np.ndarray] | None = None) -> None:
+                 force_targets: dict[str, np.ndarray] | None = None,
+                 unloaded: str | None = None) -> None:
         self.posture = posture
         self.force_targets = force_targets
+        self.unloaded = unloaded  # the limb about to leave, which the posture does not load
         self.q_target = np.asarray(posture.q, dtype=float)
+        self.replanned = False  # the target is the posture solved again on-line
         self.duration_s, self.settle_s, self.name = duration_s, settle_s, name
 
     def start(self, context: ClimbContext, sensed: dict) -> None:
         super().start(context, sensed)
+        self.q_target = np.asarray(self.posture.q, dtype=float)
+        self.replanned = False
+        online = context.online_posture(self.posture, self.unloaded)
+        if online is not None:
+            self.q_target, self.replanned = online, True
         self.forces_start = dict(context.planned_forces)
         self.forces_end = (dict(self.force_targets) if self.force_targets is not None else
                            {c.limb: c.forces_world.sum(axis=0) for c in self.posture.contacts})
@@ -545,8 +589,11 @@ class ShiftPosture(TimedState):
         # plan swings a clamp 1 rad and back between consecutive postures of the mount, and
         # following it on LadderMount-v0's 0.50 m preset drove the left wrist pitch to its
         # limit as the right foot left the floor, and the head pitch in its transfer.
-        self.turns = [(control, control.planned_turn_rad,
-                       control.turn_to(contact.placement_world[:3, :3]))
+        rotations = (context.posture_frame_rotations(self.q_target, self.posture)
+                     if self.replanned else
+                     {contact.limb: contact.placement_world[:3, :3]
+                      for contact in self.posture.contacts})
+        self.turns = [(control, control.planned_turn_rad, control.turn_to(rotations[contact.limb]))
                       for contact in (self.posture.contacts if context.sole_on_rungs else ())
                       if (control := context.wrist_torques.get(contact.limb)) is not None]
 
@@ -1183,7 +1230,8 @@ def change_states(plan: Plan, index: int) -> list[State]:
     if change.kind == "remove":
         states: list[State] = [ShiftPosture(transition, name=f"shift_to_lift_{limb}",
                                             force_targets=removal_force_targets(transition,
-                                                                               after, limb)),
+                                                                               after, limb),
+                                            unloaded=limb),
                                Unload(limb)]
         if limb in HANDS:
             states.append(OpenClamp(limb))

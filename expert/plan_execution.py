@@ -22,6 +22,7 @@ from expert.climbing_states import (
 )
 from expert.controller import Controller
 from expert.fsm import DONE, State, StateMachine, StateRecord
+from expert.online_postures import OnlinePostures
 from expert.plan import Plan
 from models.errors import ControllerError
 
@@ -44,15 +45,19 @@ class PlanExecution:
         observation: the observation at the start (the robot in stance ``start``).
         controller: the controller to drive (a new one if None).
         grasp_retries: retries of one grasp before giving up.
+        online_postures: solves each shift's planned posture again for the contacts where
+            the controller holds them (None: the shifts go to the plan's postures).
     """
 
     def __init__(self, plan: Plan, start: int, stop: int, observation: np.ndarray,
-                 controller: Controller | None = None, grasp_retries: int = 2) -> None:
+                 controller: Controller | None = None, grasp_retries: int = 2,
+                 online_postures: OnlinePostures | None = None) -> None:
         if not 0 <= start < stop < len(plan.stances):
             raise ControllerError(f"plan execution from stance {start} to {stop}: the plan "
                                   f"has stances 0 to {len(plan.stances) - 1}, start < stop")
         self.controller = controller or Controller()
         self.context = ClimbContext.on_planned_stance(self.controller, plan, start, observation)
+        self.context.online_postures = online_postures
         self.queue: deque[State] = deque(state for index in range(start + 1, stop + 1)
                                          for state in change_states(plan, index))
         self.failure = ""

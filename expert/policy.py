@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from expert.online_postures import OnlinePostures
 from expert.plan import Plan
 from expert.plan_execution import PlanExecution
 from expert.plan_process import plan_climb_in_fresh_process
@@ -78,6 +79,12 @@ class ExpertConfig:
             same ladder then gives the same plan, bit for bit, whatever the process did
             before; False plans in this process (2 s faster, equal to the last bits only in a
             fresh process).
+        replan_online: each shift of the posture goes to the planned posture solved again
+            for the contacts where the controller holds them
+            (:class:`expert.online_postures.OnlinePostures`); False (the default): to the
+            plan's. On the default climb's first hand change it halves the model's distance
+            from its targets (rms 0.22 to 0.12 rad), but it has not raised the success rate
+            yet (see the README).
     """
 
     direction: str = "up"
@@ -85,6 +92,7 @@ class ExpertConfig:
     pattern: str | None = None
     planner: PlannerSettings = field(default_factory=_climbing_planner)
     plan_in_fresh_process: bool = True
+    replan_online: bool = False
 
     def __post_init__(self) -> None:
         if self.direction not in ALLOWED_DIRECTIONS:
@@ -229,7 +237,10 @@ class ExpertPolicy:
         """Plans for the episode's ladder and starts the plan's execution from its first
         stance (where every environment of the suite starts)."""
         self.plan = self.plan_for(info["ladder"])
-        self.execution = PlanExecution(self.plan, 0, len(self.plan.stances) - 1, observation)
+        online = (OnlinePostures(self.plan.ladder, self.jaw_stop_rad, self.config.planner,
+                                 self._robot) if self.config.replan_online else None)
+        self.execution = PlanExecution(self.plan, 0, len(self.plan.stances) - 1, observation,
+                                       online_postures=online)
 
     def act(self, observation: np.ndarray) -> np.ndarray:
         """The action for ``observation`` (float32, in the environment's action space)."""

@@ -1,0 +1,93 @@
+"""A planned posture solved again on-line, for the contacts where the controller holds them.
+
+The plan's postures are made off-line for contacts where the plan put them. On the robot each
+contact is held where the controller's model had its frame when the contact was made, which
+is centimetres off the plan's (the servos' sag, the ankle bushes, the clamps' gaps): on the
+0.50 m iso14122 climb the right clamp is held 26-37 mm from its planned place. The plan's
+posture then does not close the chain through the held contacts, and the whole-body QP,
+asked for it, ends 0.4-0.6 rad from it in a wrist with both shoulder rolls at their limits.
+
+:class:`OnlinePostures` solves the planned stance's posture problem again (the posture
+generator of the planner, :mod:`expert.posture_generator`) with every contact fixed where the
+model holds it (a clamp still free to turn about its bar, :func:`expert.planner.held_target`),
+the posture drawn to the plan's instead of the climbing reference. Its answer keeps the plan's
+balance, torque, joint-limit and clearance constraints, for the contacts as they are. Never
+imports mujoco.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pinocchio as pin
+
+from expert.collision_geometry import CollisionGeometry
+from expert.plan import PlannedStance
+from expert.planner import PlannerSettings, held_target
+from expert.posture_generator import ContactTarget, PostureResult, generate_posture
+from expert.robot_model import RobotModel
+from expert.stance_problem import stance_problem
+from models.errors import ControllerError
+from models.ladder_spec import LadderSpec
+
+# SQP iterations of one on-line solve: it starts from the model's posture, near its answer
+# (most converge in 5-30); one that does not converge leaves the plan's posture in place.
+ONLINE_MAX_ITERATIONS = 60
+
+
+class OnlinePostures:
+    """Solves planned postures again for held contact placements.
+
+    Args:
+        ladder: the ladder model; jaw_stop_rad: the clamps' jaw stop (their collision shape).
+        settings: the planner's settings (weights, tolerance, torque fractions) the plan was
+            made with.
+        robot: a rigid model of its own (the solver moves its data).
+    """
+
+    def __init__(self, ladder: LadderSpec, jaw_stop_rad: float, settings: PlannerSettings,
+                 robot: RobotModel | None = None) -> None:
+        self.ladder, self.jaw_stop_rad, self.settings = ladder, jaw_stop_rad, settings
+        self.robot = robot or RobotModel.load()
+        self.collision = CollisionGeometry(ladder, self.robot.model)
+        self.collision.set_jaw_angles([jaw_stop_rad, jaw_stop_rad])
+        self.solves: list[PostureResult] = []  # every solve, in order (for reports)
+
+    def posture(self, planned: PlannedStance, held: dict[str, pin.SE3], q_init: np.ndarray,
+                unloaded: str | None = None, clamps_turn: bool = True) -> PostureResult:
+        """``planned``'s posture problem with each of its contacts fixed at ``held[limb]``
+        (the world placement of the limb's contact frame), ``unloaded``'s contact carrying
+        no force, the posture drawn to ``planned.q``; solved from ``q_init``. A held clamp
+        may turn about its bar (as the plan's may) when ``clamps_turn``, else it is fixed
+        too: the controller turns a held clamp only while a sole stands on a rung
+        (:class:`expert.wrist_torque_control.WristTorqueControl`).
+
+        Raises:
+            ControllerError: a contact of ``planned`` missing from ``held``.
+        """
+        stance = planned.stance
+        missing = [c.limb for c in stance.contacts if c.limb not in held]
+        if missing:
+            raise ControllerError(f"on-line posture of {stance}: no held placement for "
+                                  f"{missing}; held: {sorted(held)}")
+        settings = self.settings
+        problem = stance_problem(self.robot, self.collision, self.ladder, stance,
+                                 self.jaw_stop_rad, settings.weights,
+                                 q_ref=np.asarray(planned.q, dtype=float))
+        problem.max_iterations = ONLINE_MAX_ITERATIONS
+        problem.tolerance = settings.tolerance
+        problem.torque_fraction = settings.torque_fraction
+        problem.joint_torque_fractions = dict(settings.joint_torque_fractions)
+        for index, limb in enumerate(stance.contacts):
+            target = problem.contacts[index]
+            if clamps_turn or target.contact.kind != "clamp_on_bar":
+                target = held_target(target, held[limb.limb], problem.weights.held_turn)
+            else:
+                target = ContactTarget(target.contact, "fixed", held[limb.limb])
+            if limb.limb == unloaded:
+                target = replace(target, carries_force=False)
+            problem.contacts[index] = target
+        result = generate_posture(problem, np.asarray(q_init, dtype=float))
+        self.solves.append(result)
+        return result
