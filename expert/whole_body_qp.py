@@ -243,8 +243,12 @@ class WholeBodyQP:
             self._solver.init(H, g, A, b, C, l, u, l_box, u_box)
             self._dims = dims
         else:
+            # Failing for a while, a solve starts afresh: warm-started from a failed one, a QP
+            # solvable again stayed failed for more than 10 ticks.
+            failing = self.failed_in_a_row >= FAILED_SOLVES_BEFORE_CAP
             self._solver.settings.initial_guess = (
-                proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT)
+                proxsuite.proxqp.InitialGuess.EQUALITY_CONSTRAINED_INITIAL_GUESS if failing
+                else proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT)
             self._solver.update(H, g, A, b, C, l, u, l_box, u_box)
         capped = (self.failed_in_a_row >= FAILED_SOLVES_BEFORE_CAP
                   and self.failed_in_a_row % FAILED_SOLVES_BEFORE_CAP != 0)

@@ -297,13 +297,10 @@ def test_a_qp_failing_tick_after_tick_gets_few_iterations_until_it_solves(env, o
     under_cap = [n for k, n in enumerate(iterations)
                  if k >= FAILED_SOLVES_BEFORE_CAP and k % FAILED_SOLVES_BEFORE_CAP != 0]
     assert max(under_cap) <= capped, iterations
-    # Solvable again, it solves within FAILED_SOLVES_BEFORE_CAP ticks (on the next full solve).
+    # Solvable again, it solves at once (started afresh, not from the failed solve).
     constraints[index] = feasible
-    for tick in range(FAILED_SOLVES_BEFORE_CAP):
-        obs, _, _, _, _ = env.step(controller.step(obs))
-        if controller.diagnostics.status is QPStatus.SOLVED:
-            break
-    assert controller.diagnostics.status is QPStatus.SOLVED, tick
+    obs, _, _, _, _ = env.step(controller.step(obs))
+    assert controller.diagnostics.status is QPStatus.SOLVED
     assert controller.qp.failed_in_a_row == 0
 
 
