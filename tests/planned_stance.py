@@ -55,3 +55,13 @@ def expert_plan_of_first_hand_changes():
         ladder=ladder, stances=stances, jaw_stop_rad=GRIPPER_PRESETS["firm"].jaw_stop_rad,
         pattern=pattern, settings=expert_config("LadderClimb-v0").planner,
         q_start=RobotModel.load().half_sitting())
+
+
+def on_rung_one_index(plan) -> int:
+    """The first stance of ``plan`` with both soles on rung 1 and both clamps on a rung."""
+    for index, planned in enumerate(plan.stances):
+        stance = planned.stance
+        if (stance.surface("right_foot") == stance.surface("left_foot") == "rung_1"
+                and all(stance.surface(hand) for hand in HANDS)):
+            return index
+    raise AssertionError("the plan has no stance on rung 1 with both clamps held")

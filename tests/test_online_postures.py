@@ -15,7 +15,11 @@ import gymnasium as gym
 import numpy as np
 import pinocchio as pin
 import pytest
-from planned_stance import expert_plan_of_first_hand_changes, start_in_stance
+from planned_stance import (
+    expert_plan_of_first_hand_changes,
+    on_rung_one_index,
+    start_in_stance,
+)
 from test_hand_removal_shift import first_hand_removal_index
 
 import ladder_env  # noqa: F401
@@ -40,13 +44,6 @@ def online(plan):
     return OnlinePostures(plan.ladder, plan.jaw_stop_rad, expert_config("LadderClimb-v0").planner)
 
 
-def on_ladder_index(plan) -> int:
-    for index, planned in enumerate(plan.stances):
-        stance = planned.stance
-        if (stance.surface("right_foot") == stance.surface("left_foot") == "rung_1"
-                and all(stance.surface(hand) for hand in HANDS)):
-            return index
-    raise AssertionError("no stance with both soles on rung 1 and both clamps held")
 
 
 def planned_placements(planned) -> dict[str, pin.SE3]:
@@ -73,14 +70,14 @@ def frame_placements(robot: RobotModel, q: np.ndarray, planned) -> dict[str, pin
 
 
 def test_contacts_held_where_planned_give_the_planned_posture(plan, online):
-    planned = plan.stances[on_ladder_index(plan)]
+    planned = plan.stances[on_rung_one_index(plan)]
     result = online.posture(planned, planned_placements(planned), planned.q)
     assert result.converged, result.status
     assert np.max(np.abs(result.q - planned.q)) < 5e-3  # measured 1.6e-3 (tolerance 5e-4)
 
 
 def test_contacts_held_off_the_plan_get_a_posture_that_holds_them(plan, online):
-    planned = plan.stances[on_ladder_index(plan)]
+    planned = plan.stances[on_rung_one_index(plan)]
     held = moved_along_rungs(planned_placements(planned))
     result = online.posture(planned, held, planned.q)
     assert result.converged, result.status
@@ -102,7 +99,7 @@ def test_contacts_held_off_the_plan_get_a_posture_that_holds_them(plan, online):
 
 
 def test_a_clamp_that_may_not_turn_stays_as_held(plan, online):
-    planned = plan.stances[on_ladder_index(plan)]
+    planned = plan.stances[on_rung_one_index(plan)]
     held = moved_along_rungs(planned_placements(planned))
     fixed = online.posture(planned, held, planned.q, clamps_turn=False)
     assert fixed.converged, fixed.status
@@ -113,7 +110,7 @@ def test_a_clamp_that_may_not_turn_stays_as_held(plan, online):
 
 
 def test_an_unloaded_contact_carries_no_force(plan, online):
-    index = on_ladder_index(plan)
+    index = on_rung_one_index(plan)
     transition = next(p.transition for p in plan.stances[index + 1:]
                       if p.transition is not None and len(p.transition.contacts) == 4)
     result = online.posture(transition, planned_placements(transition), transition.q,
@@ -124,7 +121,7 @@ def test_an_unloaded_contact_carries_no_force(plan, online):
 
 
 def test_a_contact_without_a_held_placement_is_named(plan, online):
-    planned = plan.stances[on_ladder_index(plan)]
+    planned = plan.stances[on_rung_one_index(plan)]
     held = planned_placements(planned)
     del held["left_hand"]
     with pytest.raises(ControllerError, match="left_hand"):
@@ -132,7 +129,7 @@ def test_a_contact_without_a_held_placement_is_named(plan, online):
 
 
 def test_the_controller_solves_again_only_postures_of_the_contacts_it_holds(plan, online):
-    index = on_ladder_index(plan)
+    index = on_rung_one_index(plan)
     env, _, _, context = start_in_stance("LadderClimb-v0", plan, index)
     try:
         assert context.online_posture(plan.stances[index]) is None  # none given: the plan's

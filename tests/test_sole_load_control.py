@@ -9,10 +9,9 @@ the same stance, so the contacts must not slide either way.
 
 import numpy as np
 import pytest
-from planned_stance import start_in_stance
+from planned_stance import on_rung_one_index, start_in_stance
 
 import ladder_env  # noqa: F401
-from expert.climbing_states import HANDS
 from expert.controller import Controller
 from expert.planner import plan_climb
 from expert.sole_load_control import SoleLoadControl
@@ -30,16 +29,6 @@ SITES = {"right_foot": "r_sole", "left_foot": "l_sole", "right_hand": "r_gripper
 def plan():
     return plan_climb(ladder_preset("iso14122"), jaw_stop_rad=GRIPPER_PRESETS["firm"].jaw_stop_rad,
                       target_rung=2)
-
-
-def on_rung_one_index(plan) -> int:
-    """The first stance with both soles on rung 1 and both clamps on a rung."""
-    for index, planned in enumerate(plan.stances):
-        stance = planned.stance
-        if (stance.surface("right_foot") == stance.surface("left_foot") == "rung_1"
-                and all(stance.surface(hand) for hand in HANDS)):
-            return index
-    raise AssertionError("the plan has no stance on rung 1 with both clamps held")
 
 
 def hold_with_shifted_targets(plan, admittance: float) -> dict:
