@@ -477,16 +477,6 @@ class ClimbContext:
                                               clamps_turn=self.sole_on_rungs)
         return result.q.copy() if result.converged else None
 
-    def posture_frame_rotations(self, q: np.ndarray, planned: PlannedStance
-                                ) -> dict[str, np.ndarray]:
-        """limb -> (3, 3) the world rotation of each of ``planned``'s contact frames in
-        posture ``q``."""
-        model = self.robot.model
-        data = model.createData()
-        pin.framesForwardKinematics(model, data, q)
-        return {contact.limb: data.oMf[self.robot.frame_id(contact.frame)].rotation.copy()
-                for contact in planned.contacts}
-
     # -- limb tasks ---------------------------------------------------------------------------
     def limb_task(self, limb: str, frame: str) -> tuple[FramePositionTask, FrameOrientationTask]:
         """The free limb's frame tasks, made at the model's current placement if missing."""
@@ -520,12 +510,16 @@ def limb_chain(limb: str) -> np.ndarray:
     return np.array([i for i, name in enumerate(BODY_JOINTS) if name.startswith(prefix)])
 
 
-def _posture_com_waist(context: ClimbContext, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _posture_kinematics(context: ClimbContext, q: np.ndarray, frames: tuple[str, ...] = ()
+                        ) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+    """Posture ``q``'s CoM [m, world], waist rotation and each of ``frames``' rotation."""
     model = context.robot.model
     data = model.createData()
     pin.framesForwardKinematics(model, data, q)
     com = pin.centerOfMass(model, data, q).copy()
-    return com, data.oMf[context.robot.frame_id("waist")].rotation.copy()
+    rotations = {frame: data.oMf[context.robot.frame_id(frame)].rotation.copy()
+                 for frame in frames}
+    return com, data.oMf[context.robot.frame_id("waist")].rotation.copy(), rotations
 
 
 class TimedState(State):
@@ -582,17 +576,18 @@ class ShiftPosture(TimedState):
                 self.joints_end[chain] = self.joints_start[chain]
         self.com_start = context.com.target.copy()
         self.waist_start = context.waist.target.copy()
-        self.com_end, self.waist_end = _posture_com_waist(context, self.q_target)
+        frames = tuple(c.frame for c in self.posture.contacts) if self.replanned else ()
+        self.com_end, self.waist_end, frame_rotations = _posture_kinematics(
+            context, self.q_target, frames)
         # With a sole on a rung a held clamp turns about its bar as the plan turns it between
         # postures (the planner lets a held clamp turn up to planner.HELD_TURN_RAD): held where
         # it was, the arm cannot take the posture's joints. Before, it stays held: there the
         # plan swings a clamp 1 rad and back between consecutive postures of the mount, and
         # following it on LadderMount-v0's 0.50 m preset drove the left wrist pitch to its
         # limit as the right foot left the floor, and the head pitch in its transfer.
-        rotations = (context.posture_frame_rotations(self.q_target, self.posture)
-                     if self.replanned else
-                     {contact.limb: contact.placement_world[:3, :3]
-                      for contact in self.posture.contacts})
+        rotations = {contact.limb: (frame_rotations[contact.frame] if self.replanned
+                                    else contact.placement_world[:3, :3])
+                     for contact in self.posture.contacts}
         self.turns = [(control, control.planned_turn_rad, control.turn_to(rotations[contact.limb]))
                       for contact in (self.posture.contacts if context.sole_on_rungs else ())
                       if (control := context.wrist_torques.get(contact.limb)) is not None]

@@ -24,7 +24,7 @@ import pinocchio as pin
 
 from expert.collision_geometry import CollisionGeometry
 from expert.plan import PlannedStance
-from expert.planner import PlannerSettings, held_target
+from expert.planner import PlannerSettings, apply_settings, held_target
 from expert.posture_generator import ContactTarget, PostureResult, generate_posture
 from expert.robot_model import RobotModel
 from expert.stance_problem import stance_problem
@@ -52,7 +52,6 @@ class OnlinePostures:
         self.robot = robot or RobotModel.load()
         self.collision = CollisionGeometry(ladder, self.robot.model)
         self.collision.set_jaw_angles([jaw_stop_rad, jaw_stop_rad])
-        self.solves: list[PostureResult] = []  # every solve, in order (for reports)
 
     def posture(self, planned: PlannedStance, held: dict[str, pin.SE3], q_init: np.ndarray,
                 unloaded: str | None = None, clamps_turn: bool = True) -> PostureResult:
@@ -71,14 +70,11 @@ class OnlinePostures:
         if missing:
             raise ControllerError(f"on-line posture of {stance}: no held placement for "
                                   f"{missing}; held: {sorted(held)}")
-        settings = self.settings
-        problem = stance_problem(self.robot, self.collision, self.ladder, stance,
-                                 self.jaw_stop_rad, settings.weights,
-                                 q_ref=np.asarray(planned.q, dtype=float))
+        problem = apply_settings(
+            stance_problem(self.robot, self.collision, self.ladder, stance, self.jaw_stop_rad,
+                           self.settings.weights, q_ref=np.asarray(planned.q, dtype=float)),
+            self.settings)
         problem.max_iterations = ONLINE_MAX_ITERATIONS
-        problem.tolerance = settings.tolerance
-        problem.torque_fraction = settings.torque_fraction
-        problem.joint_torque_fractions = dict(settings.joint_torque_fractions)
         for index, limb in enumerate(stance.contacts):
             target = problem.contacts[index]
             if clamps_turn or target.contact.kind != "clamp_on_bar":
@@ -88,6 +84,4 @@ class OnlinePostures:
             if limb.limb == unloaded:
                 target = replace(target, carries_force=False)
             problem.contacts[index] = target
-        result = generate_posture(problem, np.asarray(q_init, dtype=float))
-        self.solves.append(result)
-        return result
+        return generate_posture(problem, np.asarray(q_init, dtype=float))

@@ -228,6 +228,16 @@ def held_target(target: ContactTarget, frame_placement: pin.SE3, turn_weight: fl
                    turn_reference=reference, turn_weight=turn_weight)
 
 
+def apply_settings(problem: PostureProblem, settings: PlannerSettings) -> PostureProblem:
+    """``problem`` (changed in place) with ``settings``' iteration limit, tolerance and torque
+    fractions: how the planner solves every posture."""
+    problem.max_iterations = settings.max_iterations
+    problem.tolerance = settings.tolerance
+    problem.torque_fraction = settings.torque_fraction
+    problem.joint_torque_fractions = dict(settings.joint_torque_fractions)
+    return problem
+
+
 class _Context:
     """The models a planning run shares: the rigid robot, the ladder's collision geometry
     with the jaws shut."""
@@ -322,10 +332,7 @@ class _Context:
                                  lateral_band_m=band,
                                  standing_hand_band=(self.strategy.standing_hand_band
                                                      if banded else None))
-        problem.max_iterations = self.settings.max_iterations
-        problem.tolerance = self.settings.tolerance
-        problem.torque_fraction = self.settings.torque_fraction
-        problem.joint_torque_fractions = dict(self.settings.joint_torque_fractions)
+        apply_settings(problem, self.settings)
         for index, (limb, target) in enumerate(zip(stance.contacts, problem.contacts)):
             if fixed and limb.limb in fixed:
                 problem.contacts[index] = held_target(target, fixed[limb.limb],

@@ -27,12 +27,13 @@ INFINITY = 1e20
 # few.
 MAX_INNER_ITERATIONS = 20
 MAX_ITERATIONS = 200  # outer iterations of a solve
-# After this many failed solves in a row a solve gets only MAX_ITERATIONS_WHILE_FAILING, but
-# every FAILED_SOLVES_BEFORE_CAP-th the whole budget, until one succeeds: a QP with no solution
-# tick after tick spent its whole budget each time (about 3000 iterations, 0.2 s a tick; an
-# episode of LadderMount-v0 took 20 minutes of wall time for 10 s of its safe hold). The full
-# solves bound how long a QP that has a solution again stays failed: warm-started from a failed
-# solve, a capped one may not get there.
+# After this many failed solves in a row a solve starts afresh (not from the failed one) with
+# only MAX_ITERATIONS_WHILE_FAILING, but every FAILED_SOLVES_BEFORE_CAP-th with the whole
+# budget, until one succeeds: a QP with no solution tick after tick spent its whole budget each
+# time (about 3000 iterations, 0.2 s a tick; an episode of LadderMount-v0 took 20 minutes of
+# wall time for 10 s of its safe hold). Warm-started from the failed solves, a QP solvable
+# again stayed failed for more than 10 ticks; the full solves are for one that needs more than
+# the cap from a fresh start.
 FAILED_SOLVES_BEFORE_CAP = 10
 MAX_ITERATIONS_WHILE_FAILING = 20
 PROXQP_SOLVED = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
@@ -230,6 +231,7 @@ class WholeBodyQP:
             # proxsuite reports such rows as solved while breaking them: no solution exists.
             return None
         dims = (n_x, A.shape[0], C.shape[0])
+        failing = self.failed_in_a_row >= FAILED_SOLVES_BEFORE_CAP
         if dims != self._dims:
             # proxsuite's primal-dual LDLT (its default here). The primal LDLT is 20 % faster
             # standing, but on the ladder it ran into hundreds of iterations, and once out of
@@ -243,15 +245,11 @@ class WholeBodyQP:
             self._solver.init(H, g, A, b, C, l, u, l_box, u_box)
             self._dims = dims
         else:
-            # Failing for a while, a solve starts afresh: warm-started from a failed one, a QP
-            # solvable again stayed failed for more than 10 ticks.
-            failing = self.failed_in_a_row >= FAILED_SOLVES_BEFORE_CAP
             self._solver.settings.initial_guess = (
                 proxsuite.proxqp.InitialGuess.EQUALITY_CONSTRAINED_INITIAL_GUESS if failing
                 else proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT)
             self._solver.update(H, g, A, b, C, l, u, l_box, u_box)
-        capped = (self.failed_in_a_row >= FAILED_SOLVES_BEFORE_CAP
-                  and self.failed_in_a_row % FAILED_SOLVES_BEFORE_CAP != 0)
+        capped = failing and self.failed_in_a_row % FAILED_SOLVES_BEFORE_CAP != 0
         self._solver.settings.max_iter = (MAX_ITERATIONS_WHILE_FAILING if capped
                                           else MAX_ITERATIONS)
         self._solver.solve()
