@@ -226,8 +226,8 @@ class WholeBodyQP:
     def _solve(self, H, g, terms: list, nv: int, n_x: int):
         """proxsuite's results for the objective and the constraints' terms (None if a row
         has lower > upper), warm-started from the last solve of the same dimensions."""
-        A, b, C, l, u, l_box, u_box = _stack_constraints(terms, nv, n_x)
-        if (l > u).any() or (l_box > u_box).any():
+        A, b, C, lower, upper, l_box, u_box = _stack_constraints(terms, nv, n_x)
+        if (lower > upper).any() or (l_box > u_box).any():
             # proxsuite reports such rows as solved while breaking them: no solution exists.
             return None
         dims = (n_x, A.shape[0], C.shape[0])
@@ -242,13 +242,13 @@ class WholeBodyQP:
             self._solver.settings.eps_abs = 1e-6
             self._solver.settings.max_iter_in = MAX_INNER_ITERATIONS
             self._solver.settings.verbose = False
-            self._solver.init(H, g, A, b, C, l, u, l_box, u_box)
+            self._solver.init(H, g, A, b, C, lower, upper, l_box, u_box)
             self._dims = dims
         else:
             self._solver.settings.initial_guess = (
                 proxsuite.proxqp.InitialGuess.EQUALITY_CONSTRAINED_INITIAL_GUESS if failing
                 else proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT)
-            self._solver.update(H, g, A, b, C, l, u, l_box, u_box)
+            self._solver.update(H, g, A, b, C, lower, upper, l_box, u_box)
         capped = failing and self.failed_in_a_row % FAILED_SOLVES_BEFORE_CAP != 0
         self._solver.settings.max_iter = (MAX_ITERATIONS_WHILE_FAILING if capped
                                           else MAX_ITERATIONS)

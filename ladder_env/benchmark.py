@@ -57,6 +57,7 @@ class ConditionSummary:
     energy_j_mean: float
     real_time_factor_mean: float | None
     failures: dict[str, int]
+    servo_off_joints: dict[str, int]  # per joint, the episodes in which its servo switched off
 
     @classmethod
     def of(cls, condition: Condition, results: list[EpisodeResult]) -> ConditionSummary:
@@ -70,6 +71,10 @@ class ConditionSummary:
                 else ("time_limit" if r.truncated else "none"))
             if not r.success:
                 failures[reason] = failures.get(reason, 0) + 1
+        servo_off_joints: dict[str, int] = {}
+        for r in results:
+            for joint in r.servo_off_joints:
+                servo_off_joints[joint] = servo_off_joints.get(joint, 0) + 1
         return cls(
             name=condition.name, env_id=condition.env_id, episodes=len(results),
             success_rate=successes / len(results),
@@ -84,7 +89,7 @@ class ConditionSummary:
             energy_j_mean=float(np.mean([r.energy_j for r in results])),
             real_time_factor_mean=(float(np.mean([r.real_time_factor for r in stepped]))
                                    if stepped else None),
-            failures=failures)
+            failures=failures, servo_off_joints=dict(sorted(servo_off_joints.items())))
 
 
 def _versions() -> dict[str, str]:
@@ -213,6 +218,11 @@ def markdown_table(report: dict[str, Any]) -> str:
                 for e in report["conditions"] if e["summary"]["failures"]]
     if failures:
         lines += ["", "Why episodes failed:", *failures]
+    switched_off = [f"- {e['summary']['name']}: " + ", ".join(
+        f"{joint} x{count}" for joint, count in e["summary"]["servo_off_joints"].items())
+        for e in report["conditions"] if e["summary"].get("servo_off_joints")]
+    if switched_off:
+        lines += ["", "Servos switched off (episodes per joint):", *switched_off]
     return "\n".join(lines) + "\n"
 
 

@@ -62,12 +62,14 @@ class EpisodeResult:
         seconds_per_rung: simulated seconds per rung climbed (None without a rung).
         grasp_losses: grasps that ended while their clamp was commanded shut, for at least
             GRASP_LOSS_MIN_S (a bar moving in the clamp's gap may leave the cavity for a tick).
-        servo_offs: servos the protection switched off.
+        servo_offs: servos the protection switched off; servo_off_joints: their joint names.
         peak_torque_fraction: the largest |torque| / limit of any body joint (clamps aside).
         energy_j: mechanical work of the servos, the integral of sum |tau qdot| [J].
         episode_return: the sum of rewards.
         policy_failure: why the policy stopped, if it says (the expert's safe hold; "reset: ..."
             when it could not start, e.g. no plan for the ladder: the episode has no step).
+        policy_state: the state the policy was in at the end, if it says (its ``state_name``
+            attribute: the expert's climbing state), where a failure happened.
         ladder: the episode's ladder (its to_dict()).
     """
 
@@ -84,10 +86,12 @@ class EpisodeResult:
     seconds_per_rung: float | None = None
     grasp_losses: int = 0
     servo_offs: int = 0
+    servo_off_joints: tuple[str, ...] = ()
     peak_torque_fraction: float = 0.0
     energy_j: float = 0.0
     episode_return: float = 0.0
     policy_failure: str = ""
+    policy_state: str = ""
     ladder: dict = field(default_factory=dict)
 
     @property
@@ -177,11 +181,13 @@ def run_episode(env, policy: Policy, seed: int | None, *, options: dict | None =
     result.success = bool(info["is_success"])
     result.failure = info["failure"]
     result.truncated = bool(truncated)
-    result.servo_offs = len(info["servo_off_joints"])
+    result.servo_off_joints = tuple(info["servo_off_joints"])
+    result.servo_offs = len(result.servo_off_joints)
     result.end_level = last_level
     gained = result.start_level - last_level if descending else last_level - result.start_level
     result.rungs_climbed = max(0, int(gained))
     if result.rungs_climbed > 0:
         result.seconds_per_rung = result.simulated_s / result.rungs_climbed
     result.policy_failure = getattr(policy, "failure", "") or ""
+    result.policy_state = str(getattr(policy, "state_name", "") or "")
     return result

@@ -44,7 +44,7 @@ def test_human_render_mode_opens_a_window_and_steps(virtual_display):
     result = subprocess.run([sys.executable, "-c", SCRIPT], env=env, capture_output=True,
                             text=True, timeout=120)
     assert result.returncode == 0, result.stderr[-2000:]
-    line = next(l for l in result.stdout.splitlines() if l.startswith("VIEWER"))
+    line = next(out for out in result.stdout.splitlines() if out.startswith("VIEWER"))
     _, kind, width, height = line.split()
     assert kind == "WindowViewer"
     assert int(width) > 0 and int(height) > 0

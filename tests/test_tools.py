@@ -41,6 +41,8 @@ def test_wilson_interval_matches_known_values():
 
 def test_harness_measures_a_tiny_suite_and_writes_its_report(tmp_path):
     report = evaluate("random", TINY_SUITE, episodes=2, progress=False)
+    model = gym.make("LadderClimb-v0").unwrapped.model
+    actuators = {model.actuator(index).name for index in range(model.nu)}
     assert [c["summary"]["name"] for c in report["conditions"]] == ["climb/firm", "mount/weak"]
     for entry in report["conditions"]:
         summary, episodes = entry["summary"], entry["episodes"]
@@ -51,7 +53,11 @@ def test_harness_measures_a_tiny_suite_and_writes_its_report(tmp_path):
         assert sum(summary["failures"].values()) == 2
         assert set(summary["failures"]) <= {"fall", "servo_off", "simulation_unstable"}
         assert summary["falls"] + summary["servo_offs"] >= 1
+        switched_off = [j for e in episodes for j in e["servo_off_joints"]]
+        assert sum(summary["servo_off_joints"].values()) == len(switched_off)
         for episode in episodes:
+            assert len(episode["servo_off_joints"]) == episode["servo_offs"]
+            assert set(episode["servo_off_joints"]) <= actuators
             assert 0 < episode["steps"] < 2000
             assert episode["peak_torque_fraction"] > 0.9  # random targets hit the limits
             assert episode["energy_j"] > 0
@@ -64,6 +70,8 @@ def test_harness_measures_a_tiny_suite_and_writes_its_report(tmp_path):
     assert data["suite"]["name"] == "tiny-v0" and data["policy"] == "random"
     table = paths["markdown"].read_text()
     assert "| climb/firm | 0% |" in table and "| mount/weak | 0% |" in table
+    any_switched_off = any(e["servo_off_joints"] for c in data["conditions"] for e in c["episodes"])
+    assert ("Servos switched off (episodes per joint):" in table) == any_switched_off
     assert paths["plot"].stat().st_size > 10_000
     assert sorted(p.name for p in (tmp_path / "bench").iterdir()) == [
         "results.json", "results.md", "success_vs_ladder.png"]  # no temporary file left
@@ -100,6 +108,10 @@ class GivesUpAfter(HoldPolicy):
         super().reset(observation, info)
         self.taken, self.failure = 0, ""
 
+    @property
+    def state_name(self) -> str:
+        return "given_up" if self.failure else "holding"
+
     def act(self, observation):
         self.taken += 1
         if self.taken >= self.steps:
@@ -114,6 +126,7 @@ def test_the_harness_can_end_an_episode_after_the_policy_gave_up():
     episode = report["conditions"][0]["episodes"][0]
     assert episode["steps"] == 40 + 100  # 0.5 s of 5 ms steps after it gave up
     assert episode["policy_failure"] == "transfer_blocked: a test's"
+    assert episode["policy_state"] == "given_up"  # where the policy was at the end
     assert "ended 0.5 s after the policy gave up" in markdown_table(report)
     # Without it the episode runs to its limit.
     held = evaluate(lambda env: GivesUpAfter(env, 40), suite, episodes=1, max_steps=400,
