@@ -25,6 +25,7 @@ from expert.constraints import (
 from expert.contacts import Contact
 from expert.robot_model import RobotModel
 from expert.sensed_kinematics import SensedKinematics
+from expert.servo_torque_guard import ServoTorqueGuard
 from expert.tasks import Task
 from expert.whole_body_qp import QPSolution, QPStatus, WholeBodyQP
 from ladder_env.actions import ActionMapping
@@ -52,6 +53,7 @@ class Diagnostics:
     tick_time_s: float = 0.0  # model update, assembly and solve of the last tick [s]
     qp_iterations: int = 0
     solution: QPSolution | None = None
+    torque_guarded: int = 0  # body servos whose targets the torque guard bounded
 
 
 class Controller:
@@ -78,6 +80,10 @@ class Controller:
         self.compensation = ComplianceCompensation(self.robot)
         self.sensed_kinematics = SensedKinematics()  # where the real frames are, on demand
         self.force_controls: list = []  # GripperForceControl, SoleLoadControl: updated every tick
+        # The body servos' targets bounded by their torque limits (None sends the model's q).
+        self.torque_guard: ServoTorqueGuard | None = ServoTorqueGuard(
+            self.robot.servo_of_body_joint)
+        self._sensed_joints: tuple[np.ndarray, np.ndarray] | None = None
         self.diagnostics = Diagnostics()
 
     # -- set-up -------------------------------------------------------------------------------
@@ -161,6 +167,7 @@ class Controller:
         self.q = q
         self.v = np.zeros(self.robot.nv)
         self.robot.update(self.q, self.v)
+        self._sensed_joints = None
         self.diagnostics = Diagnostics()
 
     # -- the loop -----------------------------------------------------------------------------
@@ -212,10 +219,19 @@ class Controller:
         self.q = pin.integrate(self.robot.model, self.q, self.v * self.dt)
         step = JAW_SPEED_RAD_S * self.dt
         self.jaw_commands += np.clip(self.jaw_targets - self.jaw_commands, -step, step)
+        self._sensed_joints = (sensed["joint_position"], sensed["joint_velocity"])
         return self.action()
 
     def action(self) -> np.ndarray:
+        """The servo targets of the model's configuration and the jaw commands, normalized;
+        the body's bounded by the torque guard from the last tick's sensed joints."""
         targets = np.empty(self.action_mapping.size)
-        targets[self.robot.servo_of_body_joint] = self.q[self.robot.body_joint_q]
+        body = self.q[self.robot.body_joint_q]
+        if self.torque_guard is not None and self._sensed_joints is not None:
+            position, velocity = self._sensed_joints
+            servos = self.robot.servo_of_body_joint
+            body = self.torque_guard.bound(body, position[servos], velocity[servos])
+            self.diagnostics.torque_guarded = int(self.torque_guard.bounded.sum())
+        targets[self.robot.servo_of_body_joint] = body
         targets[self.robot.gripper_servos] = self.jaw_commands
         return self.action_mapping.to_action(targets)

@@ -4,6 +4,7 @@ Public API:
     mjcf_path()             path of the MJCF file
     pinocchio_model(...)    the pinocchio model built from that same file
     SERVO_JOINTS            the 30 actuated joints, in actuator (and action) order
+    servo_gains()           each servo's P and D gains and torque limit
     ANKLE_COMPLIANCE_JOINTS, WRIST_COMPLIANCE_JOINTS   the passive hinges
     GripperPreset, GRIPPER_PRESETS, gripper_preset      clamp variants
 This package never imports mujoco at import time, so the expert can use it.
@@ -20,6 +21,7 @@ from models.hrp2.model_files import (
     WRIST_COMPLIANCE_JOINTS,
     mjcf_path,
     servo_command_ranges,
+    servo_gains,
     velocity_limits,
 )
 from models.hrp2.pinocchio_loader import pinocchio_model
@@ -39,5 +41,6 @@ __all__ = [
     "mjcf_path",
     "pinocchio_model",
     "servo_command_ranges",
+    "servo_gains",
     "velocity_limits",
 ]

@@ -55,6 +55,17 @@ SOLE_SITES = ("r_sole", "l_sole")
 GRIPPER_SITES = ("r_gripper", "l_gripper")
 
 
+def servo_gains() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Each servo's P gain [N m/rad], D gain [N m s/rad] and torque limit [N m], SERVO_JOINTS
+    order (the MJCF's position actuators: torque = kp (target - q) - kv qdot, clipped to the
+    limit)."""
+    servos = list(_tree().find("actuator").iter("position"))
+    kp = np.array([float(a.get("kp")) for a in servos])
+    kv = np.array([float(a.get("kv", "0")) for a in servos])
+    limit = np.array([float(a.get("forcerange").split()[1]) for a in servos])
+    return kp, kv, limit
+
+
 def servo_command_ranges() -> np.ndarray:
     """(30, 2) command range [rad] of each servo, SERVO_JOINTS order (the MJCF's ctrlrange)."""
     return np.array([[float(v) for v in a.get("ctrlrange").split()]
