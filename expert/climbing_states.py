@@ -35,7 +35,7 @@ from expert.plan import Plan, PlannedContact, PlannedStance
 from expert.robot_model import BODY_JOINTS
 from expert.sole_load_control import SoleLoadControl
 from expert.stance_contacts import qp_contact
-from expert.stance_problem import clearance_pairs
+from expert.stance_problem import SOLE_EDGE_MARGIN_M, SOLE_MIN_Y_M, clearance_pairs
 from expert.stances import LIMB_JOINT_PREFIX, LimbContact, Stance, rung_index
 from expert.tasks import ComTask, FrameOrientationTask, FramePositionTask, PostureTask
 from expert.wrist_torque_control import WristTorqueControl
@@ -810,6 +810,21 @@ def foot_waypoints(ladder: LadderSpec, here: np.ndarray, source: str, target: Pl
     return [here, lifted, behind, end]
 
 
+def sole_along_rung_slack(ladder: LadderSpec, target: PlannedContact, sensed_y_m: float
+                          ) -> bool:
+    """Whether a sole bound for a rung may land where it is along the rung (its sensed
+    lateral place ``sensed_y_m``), not at its planned place: the paper's cylindrical contact is
+    free along the rung, and a sole on its own side of the ladder, its edge
+    SOLE_EDGE_MARGIN_M inside the stringer, stands on it as well. On LadderClimb-v0 (firm,
+    randomize, seed 1006) the left foot's transfer to rung 1 stopped 17 mm from its approach
+    start, 14 mm of it along the rung, the model's hip roll at its limit."""
+    if not target.limb.endswith("foot") or rung_index(target.surface) is None:
+        return False
+    side = np.sign(target.placement_world[1, 3]) or 1.0
+    outer = ladder.clear_width / 2 - hrp2_spec.SOLE_HALF_WIDTH_M - SOLE_EDGE_MARGIN_M
+    return SOLE_MIN_Y_M <= side * sensed_y_m <= outer
+
+
 def hand_waypoints(ladder: LadderSpec, here: pin.SE3, target: PlannedContact
                    ) -> list[np.ndarray]:
     """A clamp's path from ``here`` (its frame) to the start of its approach to ``target``:
@@ -960,8 +975,11 @@ class Transfer(TimedState):
         self.orientation.set_target(interpolate_rotation(
             self.rotation_start, self.rotation_end, smoothstep(progress / segments)))
         if progress >= segments:
-            error = np.linalg.norm(self.waypoints[-1]
-                                   - context.sensed_frame_position(frame, sensed))
+            here = context.sensed_frame_position(frame, sensed)
+            miss = self.waypoints[-1] - here
+            error = float(np.linalg.norm(miss))
+            if sole_along_rung_slack(context.plan.ladder, self.target, float(here[1])):
+                error = float(np.linalg.norm(miss[[0, 2]]))  # the rung lies along y
             if error <= self.reach:
                 return True
             if self.elapsed_s >= self.segment_s * segments + self.timeout_s:
@@ -1001,7 +1019,10 @@ class Approach(TimedState):
         self.position, orientation = context.limb_task(self.limb, self.target.frame)
         orientation.weight = LIMB_ORIENTATION_WEIGHT  # a carried clamp's was lower
         self.begin = context.sensed_frame_position(self.target.frame, sensed)
-        goal = self.target.placement_world[:3, 3]
+        goal = self.target.placement_world[:3, 3].copy()
+        if not self.is_hand and sole_along_rung_slack(context.plan.ladder, self.target,
+                                                      float(self.begin[1])):
+            goal[1] = self.begin[1]  # straight down onto the rung, where the sole is along it
         direction = goal - self.begin
         self.length = float(np.linalg.norm(direction))
         self.direction = direction / max(self.length, 1e-9)

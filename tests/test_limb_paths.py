@@ -1,5 +1,7 @@
 """The free limbs' paths (expert.climbing_states.foot_waypoints): a sole carried from one rung
-to the next keeps its side clear of the stringers until it is carried over its rung."""
+to the next keeps its side clear of the stringers until it is carried over its rung; a sole
+bound for a rung may land where it is along the rung, on its own side, clear of the stringer
+(sole_along_rung_slack)."""
 
 import numpy as np
 import pytest
@@ -8,8 +10,10 @@ from expert.climbing_states import (
     FOOT_LIFT_M,
     FOOT_SWING_CLEARANCE_M,
     foot_waypoints,
+    sole_along_rung_slack,
     sole_clear_x,
 )
+from expert.stance_problem import SOLE_EDGE_MARGIN_M, SOLE_MIN_Y_M
 from expert.plan import PlannedContact
 from models.hrp2 import spec as hrp2_spec
 from models.ladder_spec import ladder_preset
@@ -52,3 +56,27 @@ def test_a_sole_with_room_keeps_its_lateral_place():
     here = sole_on_rung_position(ladder, 1, y)
     waypoints = foot_waypoints(ladder, here, "rung_1", sole_on_rung(ladder, 2, y))
     assert all(point[1] == pytest.approx(y) for point in waypoints)
+
+
+def test_a_sole_lands_where_it_is_along_its_rung_only_on_its_side_clear_of_the_stringer():
+    """The transfer accepts a sole off its planned place along the rung, and its approach goes
+    straight down there, only where a sole stands on the rung as well: on its own side of the
+    ladder, its edge SOLE_EDGE_MARGIN_M inside the stringer."""
+    ladder = ladder_preset("iso14122").replace(clear_width=0.50)
+    y = -climbing_foot_half_spacing(ladder)  # the right sole's planned place
+    target = sole_on_rung(ladder, 2, y)
+    outer = ladder.clear_width / 2 - hrp2_spec.SOLE_HALF_WIDTH_M - SOLE_EDGE_MARGIN_M
+    assert sole_along_rung_slack(ladder, target, y)
+    assert sole_along_rung_slack(ladder, target, y + 0.014)  # 14 mm inwards (seed 1006's)
+    assert sole_along_rung_slack(ladder, target, -outer)
+    assert not sole_along_rung_slack(ladder, target, -outer - 0.002)  # against the stringer
+    assert not sole_along_rung_slack(ladder, target, -SOLE_MIN_Y_M + 0.002)  # at the middle
+    assert not sole_along_rung_slack(ladder, target, -y)  # the other foot's side
+    on_floor = PlannedContact("right_foot", "floor", "sole_on_plane", "planar", "r_sole",
+                              target.points_in_frame, target.normals_in_frame,
+                              target.forces_world, target.placement_world, 1.0)
+    assert not sole_along_rung_slack(ladder, on_floor, y)  # a floor has no rung axis
+    clamp = PlannedContact("right_hand", "rung_2", "clamp_on_bar", "cylindrical", "r_gripper",
+                           target.points_in_frame, target.normals_in_frame,
+                           target.forces_world, target.placement_world, 1.0)
+    assert not sole_along_rung_slack(ladder, clamp, y)  # a clamp's place is its approach's
