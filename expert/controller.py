@@ -82,7 +82,7 @@ class Controller:
         self.force_controls: list = []  # GripperForceControl, SoleLoadControl: updated every tick
         # The body servos' targets bounded by their torque limits (None sends the model's q).
         self.torque_guard: ServoTorqueGuard | None = ServoTorqueGuard(
-            self.robot.servo_of_body_joint)
+            self.robot.servo_of_body_joint, tick_s=dt)
         self._sensed_joints: tuple[np.ndarray, np.ndarray] | None = None
         self.diagnostics = Diagnostics()
 

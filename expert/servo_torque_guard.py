@@ -34,23 +34,30 @@ class ServoTorqueGuard:
     Args:
         servos: the indices (SERVO_JOINTS order) of the servos it guards.
         fraction: of each servo's torque limit a target may ask for, in (0, 1].
+        tick_s: the control period [s]: the bound holds at the tick's end, where the joint
+            has moved on at its sensed velocity (the protection reads the torques then). From
+            the tick's start alone, a wrist the load kept moving was at its limit again by
+            each tick's end and switched off (smoke-v0's climb, 98.8 s).
     """
 
-    def __init__(self, servos: np.ndarray, fraction: float = DEFAULT_TORQUE_FRACTION) -> None:
-        if not 0.0 < fraction <= 1.0:
-            raise ControllerError(f"servo torque guard: fraction {fraction!r} must be in (0, 1]")
+    def __init__(self, servos: np.ndarray, fraction: float = DEFAULT_TORQUE_FRACTION,
+                 tick_s: float = 0.005) -> None:
+        if not 0.0 < fraction <= 1.0 or not tick_s >= 0.0:
+            raise ControllerError(f"servo torque guard: fraction {fraction!r} must be in (0, 1] "
+                                  f"and tick_s {tick_s!r} >= 0 s")
         kp, kv, limit = servo_gains()
         self.servos = np.asarray(servos, dtype=int)
         self.kp, self.kv = kp[self.servos], kv[self.servos]
-        self.fraction = float(fraction)
+        self.fraction, self.tick_s = float(fraction), float(tick_s)
         self.reach_rad = self.fraction * limit[self.servos] / self.kp  # the largest P error
         self.bounded = np.zeros(self.servos.size, dtype=bool)  # which the last call bounded
 
     def bound(self, targets_rad: np.ndarray, q_sensed_rad: np.ndarray,
               qdot_sensed_rad_s: np.ndarray) -> np.ndarray:
         """The guarded servos' targets (their order), each within the band where
-        kp (target - q) - kv qdot stays within fraction x its limit."""
-        centre = q_sensed_rad + self.kv * qdot_sensed_rad_s / self.kp
+        kp (target - q_end) - kv qdot stays within fraction x its limit, q_end = q + qdot
+        tick_s the joint at the tick's end."""
+        centre = q_sensed_rad + qdot_sensed_rad_s * (self.tick_s + self.kv / self.kp)
         low, high = centre - self.reach_rad, centre + self.reach_rad
         self.bounded = (targets_rad < low) | (targets_rad > high)
         return np.clip(targets_rad, low, high)

@@ -23,12 +23,14 @@ STEP_RAD = 0.6
 def test_targets_are_bounded_where_the_servo_torque_reaches_its_fraction():
     kp, kv, limit = servo_gains()
     servo = SERVO_JOINTS.index(WRIST_PITCH)
-    guard = ServoTorqueGuard(np.array([servo]), fraction=0.9)
+    tick_s = 0.005
+    guard = ServoTorqueGuard(np.array([servo]), fraction=0.9, tick_s=tick_s)
     q, qdot = np.array([0.2]), np.array([-0.5])  # damping: 5 N m
+    q_end = q + qdot * tick_s  # where the joint is when the protection reads its torque
     for target, expect_bounded in ((0.2 + STEP_RAD, True), (0.2 - STEP_RAD, True),
                                    (0.21, False)):
         bounded = guard.bound(np.array([target]), q, qdot)
-        torque = kp[servo] * (bounded - q) - kv[servo] * qdot
+        torque = kp[servo] * (bounded - q_end) - kv[servo] * qdot
         assert bool(guard.bounded[0]) is expect_bounded
         if expect_bounded:
             assert abs(torque[0]) == pytest.approx(0.9 * limit[servo], rel=1e-9)
@@ -37,6 +39,8 @@ def test_targets_are_bounded_where_the_servo_torque_reaches_its_fraction():
             assert bounded[0] == target  # within the band: sent as it is
     with pytest.raises(ControllerError, match="fraction 1.5 must be in"):
         ServoTorqueGuard(np.array([servo]), fraction=1.5)
+    with pytest.raises(ControllerError, match="tick_s -0.005 >= 0 s"):
+        ServoTorqueGuard(np.array([servo]), tick_s=-0.005)
 
 
 def standing_controller(obs) -> Controller:
