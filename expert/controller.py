@@ -83,7 +83,6 @@ class Controller:
         # The body servos' targets bounded by their torque limits (None sends the model's q).
         self.torque_guard: ServoTorqueGuard | None = ServoTorqueGuard(
             self.robot.servo_of_body_joint, tick_s=dt)
-        self._sensed_joints: tuple[np.ndarray, np.ndarray] | None = None
         self.diagnostics = Diagnostics()
 
     # -- set-up -------------------------------------------------------------------------------
@@ -167,7 +166,6 @@ class Controller:
         self.q = q
         self.v = np.zeros(self.robot.nv)
         self.robot.update(self.q, self.v)
-        self._sensed_joints = None
         self.diagnostics = Diagnostics()
 
     # -- the loop -----------------------------------------------------------------------------
@@ -219,18 +217,17 @@ class Controller:
         self.q = pin.integrate(self.robot.model, self.q, self.v * self.dt)
         step = JAW_SPEED_RAD_S * self.dt
         self.jaw_commands += np.clip(self.jaw_targets - self.jaw_commands, -step, step)
-        self._sensed_joints = (sensed["joint_position"], sensed["joint_velocity"])
-        return self.action()
+        return self.action(sensed)
 
-    def action(self) -> np.ndarray:
+    def action(self, sensed: dict[str, np.ndarray]) -> np.ndarray:
         """The servo targets of the model's configuration and the jaw commands, normalized;
-        the body's bounded by the torque guard from the last tick's sensed joints."""
+        the body's bounded by the torque guard from ``sensed``'s joints."""
         targets = np.empty(self.action_mapping.size)
         body = self.q[self.robot.body_joint_q]
-        if self.torque_guard is not None and self._sensed_joints is not None:
-            position, velocity = self._sensed_joints
+        if self.torque_guard is not None:
             servos = self.robot.servo_of_body_joint
-            body = self.torque_guard.bound(body, position[servos], velocity[servos])
+            body = self.torque_guard.bound(body, sensed["joint_position"][servos],
+                                           sensed["joint_velocity"][servos])
             self.diagnostics.torque_guarded = int(self.torque_guard.bounded.sum())
         targets[self.robot.servo_of_body_joint] = body
         targets[self.robot.gripper_servos] = self.jaw_commands

@@ -50,6 +50,9 @@ class ServoTorqueGuard:
         self.kp, self.kv = kp[self.servos], kv[self.servos]
         self.fraction, self.tick_s = float(fraction), float(tick_s)
         self.reach_rad = self.fraction * limit[self.servos] / self.kp  # the largest P error
+        # [s] how far ahead of the sensed angle, at the sensed velocity, the band's centre
+        # lies: to the tick's end, plus the damping's share of the torque.
+        self.lead_s = self.tick_s + self.kv / self.kp
         self.bounded = np.zeros(self.servos.size, dtype=bool)  # which the last call bounded
 
     def bound(self, targets_rad: np.ndarray, q_sensed_rad: np.ndarray,
@@ -57,7 +60,7 @@ class ServoTorqueGuard:
         """The guarded servos' targets (their order), each within the band where
         kp (target - q_end) - kv qdot stays within fraction x its limit, q_end = q + qdot
         tick_s the joint at the tick's end."""
-        centre = q_sensed_rad + qdot_sensed_rad_s * (self.tick_s + self.kv / self.kp)
+        centre = q_sensed_rad + qdot_sensed_rad_s * self.lead_s
         low, high = centre - self.reach_rad, centre + self.reach_rad
         self.bounded = (targets_rad < low) | (targets_rad > high)
         return np.clip(targets_rad, low, high)

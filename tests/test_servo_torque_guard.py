@@ -9,10 +9,9 @@ import numpy as np
 import pytest
 
 import ladder_env  # noqa: F401
-from expert.contacts import sole_on_plane
 from expert.controller import Controller
 from expert.servo_torque_guard import ServoTorqueGuard
-from expert.tasks import ComTask, FrameOrientationTask, PostureTask
+from expert.standing import stand
 from models.errors import ControllerError
 from models.hrp2 import SERVO_JOINTS, servo_gains
 
@@ -43,25 +42,13 @@ def test_targets_are_bounded_where_the_servo_torque_reaches_its_fraction():
         ServoTorqueGuard(np.array([servo]), tick_s=-0.005)
 
 
-def standing_controller(obs) -> Controller:
-    controller = Controller()
-    controller.reset_standing(obs)
-    robot = controller.robot
-    controller.add_contact(sole_on_plane("right_foot", "r", 1.0))
-    controller.add_contact(sole_on_plane("left_foot", "l", 1.0))
-    controller.add_task("com", ComTask(robot, robot.data.com[0].copy(), weight=100,
-                                       stiffness=20))
-    controller.add_task("waist", FrameOrientationTask(robot, "waist", np.eye(3), weight=10,
-                                                      stiffness=20))
-    return controller
-
-
 def step_the_wrist(guarded: bool) -> dict:
     """Standing, the left wrist pitch's target jumps 0.6 rad; 1 s of the servo's response with
     a servo protection that trips after 20 ms at the limit."""
     env = gym.make("LadderClimb-v0", servo_off_after_s=0.02)
     obs, _ = env.reset(seed=0)
-    controller = standing_controller(obs)
+    controller = Controller()
+    tasks = stand(controller, obs)
     if not guarded:
         controller.torque_guard = None
     robot = controller.robot
@@ -71,7 +58,7 @@ def step_the_wrist(guarded: bool) -> dict:
     target = controller.q.copy()
     target[q_index] += STEP_RAD
     controller.q = target.copy()
-    controller.add_task("posture", PostureTask(robot, target, weight=1, stiffness=10))
+    tasks.posture.set_target(target)
     sim = env.unwrapped
     actuator = sim.model.actuator(WRIST_PITCH).id
     joint = sim.model.jnt_qposadr[sim.model.joint(WRIST_PITCH).id]
