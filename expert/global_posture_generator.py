@@ -41,7 +41,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
-import proxsuite
+from models.deterministic_proxsuite import proxsuite
 
 from expert.posture_generator import (
     QP_EPS_ABS,

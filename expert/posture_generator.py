@@ -50,7 +50,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
-import proxsuite
+from models.deterministic_proxsuite import proxsuite
 
 from expert.collision_geometry import CollisionGeometry
 from expert.contacts import Contact

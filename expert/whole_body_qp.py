@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
-import proxsuite
+from models.deterministic_proxsuite import proxsuite
 
 from expert.constraints import Constraint, VariableBounds
 from expert.contacts import Contact

@@ -10,7 +10,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 import pinocchio as pin
-import proxsuite
+from models.deterministic_proxsuite import proxsuite
 
 from models.errors import LadderClimbError
 from models.hrp2 import GRIPPER_JOINTS, pinocchio_model

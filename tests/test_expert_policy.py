@@ -92,7 +92,7 @@ def test_a_plan_cached_by_an_older_planner_revision_is_not_reused(tmp_path, monk
     assert newer != key
     assert PlanCache(tmp_path).get(newer) is None
 
-def expert_mount_actions(seed: int, steps: int = 300) -> np.ndarray:
+def expert_mount_actions(seed: int, steps: int = 1000) -> np.ndarray:
     """The expert's first ``steps`` actions on LadderMount-v0 from ``seed`` (run in a fresh
     process by the determinism test)."""
     env = gym.make("LadderMount-v0", gripper="firm")
@@ -107,19 +107,22 @@ def expert_mount_actions(seed: int, steps: int = 300) -> np.ndarray:
     return np.array(taken)
 
 
-def test_expert_rollout_is_bit_for_bit_deterministic():
-    """The same seed gives the same actions, bit for bit, in two fresh processes (as the
-    tools' workers run episodes). Two rollouts in one process may differ in the last bits:
-    the numerical libraries' vectorized sums round by their arrays' memory alignment, which
-    the first rollout's allocations shift (seen once in CI: one float32 action of 9000, one
-    unit in the last place; the same cause made plans differ, expert/plan_process.py)."""
+def test_expert_rollout_is_bit_for_bit_deterministic(monkeypatch):
+    """The same seed gives the same actions, bit for bit: in two fresh processes with
+    different PYTHONHASHSEED (as two runs of one command, or the tools' workers) and again in
+    this process after the others (as a benchmark's episodes in one worker). With proxsuite's
+    AVX2 build the solver rounded by memory layout, and such rollouts parted after some
+    thousand ticks (models/deterministic_proxsuite.py)."""
     context = multiprocessing.get_context("spawn")
     runs = []
-    for _ in range(2):
+    for hash_seed in ("1", "2"):
+        monkeypatch.setenv("PYTHONHASHSEED", hash_seed)  # read by the spawned interpreter
         with ProcessPoolExecutor(max_workers=1, mp_context=context) as fresh:
             runs.append(fresh.submit(expert_mount_actions, 0).result())
-    first, second = runs
-    np.testing.assert_array_equal(first, second)
+    runs.append(expert_mount_actions(0))
+    first, *others = runs
+    for other in others:
+        np.testing.assert_array_equal(first, other)
     assert np.ptp(first, axis=0).max() > 0.01  # the expert moves: not a held posture
 
 
