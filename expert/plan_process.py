@@ -1,12 +1,12 @@
 """Planning in a fresh Python process, so that a plan depends on its inputs only.
 
-Within one process, a second planning run of the same problem can differ from the first in the
-last bits (1e-15 to 1e-11 here): the numerical libraries' vectorized loops round according to
-how their arrays happen to be aligned in memory, which depends on what the process allocated
-before. The SQP carries such differences into the postures, and a rollout then differs from a
-rerun of the same seed. A fresh interpreter always starts from the same memory history: the
-same inputs give the same plan, bit for bit, whatever ran before (one run costs the
-interpreter's start, about 2 s).
+Made when, within one process, a second planning run of the same problem could differ from
+the first in the last bits (1e-15 to 1e-11): proxsuite's AVX2 build rounds according to where
+its arrays lie in memory, which depends on what the process allocated before, and the SQP
+carried such differences into the postures. The project now loads proxsuite's generic build
+(:mod:`models.deterministic_proxsuite`), and three runs of the mount's plan in one process,
+each after other allocations, gave the same postures bit for bit; a fresh interpreter (about
+2 s a plan) still isolates a plan from whatever else the process holds.
 
     python -m expert.plan_process REQUEST RESULT
 

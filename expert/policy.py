@@ -75,10 +75,9 @@ class ExpertConfig:
         planner: the planner's settings (default: ``_climbing_planner()``). Its budget of SQP
             iterations stops a ladder the planner cannot do in minutes, not the hours a full
             search may take (a plan of the iso14122 climb to rung 6 takes about 800).
-        plan_in_fresh_process: plan in a new interpreter (:mod:`expert.plan_process`): the
-            same ladder then gives the same plan, bit for bit, whatever the process did
-            before; False plans in this process (2 s faster, equal to the last bits only in a
-            fresh process).
+        plan_in_fresh_process: plan in a new interpreter (:mod:`expert.plan_process`), as
+            isolated from the process as a plan can be; False plans in this process (2 s
+            faster; with proxsuite's generic build the same plan, bit for bit).
         replan_online: each shift of the posture goes to the planned posture solved again
             for the contacts where the controller holds them
             (:class:`expert.online_postures.OnlinePostures`); False (the default): to the
