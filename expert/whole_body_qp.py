@@ -27,13 +27,15 @@ INFINITY = 1e20
 # few.
 MAX_INNER_ITERATIONS = 20
 MAX_ITERATIONS = 200  # outer iterations of a solve
-# After this many failed solves in a row a solve starts afresh (not from the failed one) with
-# only MAX_ITERATIONS_WHILE_FAILING, but every FAILED_SOLVES_BEFORE_CAP-th with the whole
-# budget, until one succeeds: a QP with no solution tick after tick spent its whole budget each
-# time (about 3000 iterations, 0.2 s a tick; an episode of LadderMount-v0 took 20 minutes of
-# wall time for 10 s of its safe hold). Warm-started from the failed solves, a QP solvable
-# again stayed failed for more than 10 ticks; the full solves are for one that needs more than
-# the cap from a fresh start.
+# A solve after a failed one starts afresh (proxsuite's equality-constrained guess), not from
+# the failed result: warm-started from failed solves, a QP solvable again stayed failed for
+# more than 10 ticks (and, with proxsuite's generic build, the test's recovery after 3
+# infeasible ticks ran 3228 iterations and failed). After FAILED_SOLVES_BEFORE_CAP failures in
+# a row a solve gets only MAX_ITERATIONS_WHILE_FAILING, but every FAILED_SOLVES_BEFORE_CAP-th
+# the whole budget, until one succeeds: a QP with no solution tick after tick spent its whole
+# budget each time (about 3000 iterations, 0.2 s a tick; an episode of LadderMount-v0 took 20
+# minutes of wall time for 10 s of its safe hold); the full solves are for one that needs
+# more than the cap from a fresh start.
 FAILED_SOLVES_BEFORE_CAP = 10
 MAX_ITERATIONS_WHILE_FAILING = 20
 PROXQP_SOLVED = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
@@ -232,6 +234,7 @@ class WholeBodyQP:
             return None
         dims = (n_x, A.shape[0], C.shape[0])
         failing = self.failed_in_a_row >= FAILED_SOLVES_BEFORE_CAP
+        after_failure = self.failed_in_a_row > 0
         if dims != self._dims:
             # proxsuite's primal-dual LDLT (its default here). The primal LDLT is 20 % faster
             # standing, but on the ladder it ran into hundreds of iterations, and once out of
@@ -246,8 +249,8 @@ class WholeBodyQP:
             self._dims = dims
         else:
             self._solver.settings.initial_guess = (
-                proxsuite.proxqp.InitialGuess.EQUALITY_CONSTRAINED_INITIAL_GUESS if failing
-                else proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT)
+                proxsuite.proxqp.InitialGuess.EQUALITY_CONSTRAINED_INITIAL_GUESS
+                if after_failure else proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT)
             self._solver.update(H, g, A, b, C, lower, upper, l_box, u_box)
         capped = failing and self.failed_in_a_row % FAILED_SOLVES_BEFORE_CAP != 0
         self._solver.settings.max_iter = (MAX_ITERATIONS_WHILE_FAILING if capped

@@ -293,7 +293,10 @@ def test_a_qp_failing_tick_after_tick_gets_few_iterations_until_it_solves(env, o
     assert controller.qp.failed_in_a_row == 2 * FAILED_SOLVES_BEFORE_CAP + 5
     # proxsuite counts inner iterations: a solve under the cap makes at most this many.
     capped = MAX_ITERATIONS_WHILE_FAILING * MAX_INNER_ITERATIONS
-    assert max(iterations[:FAILED_SOLVES_BEFORE_CAP]) > capped, iterations  # measured 1129
+    # Each failed solve is followed by a fresh start: warm-started from the failed ones, the
+    # first ten made up to 1129 iterations each (AVX2 build); from the equality-constrained
+    # guess these fail in 1-2.
+    assert sum(iterations) <= len(iterations) * capped, iterations
     under_cap = [n for k, n in enumerate(iterations)
                  if k >= FAILED_SOLVES_BEFORE_CAP and k % FAILED_SOLVES_BEFORE_CAP != 0]
     assert max(under_cap) <= capped, iterations
