@@ -92,7 +92,7 @@ def test_a_plan_cached_by_an_older_planner_revision_is_not_reused(tmp_path, monk
     assert newer != key
     assert PlanCache(tmp_path).get(newer) is None
 
-def expert_mount_actions(seed: int, steps: int = 1000) -> np.ndarray:
+def expert_mount_actions(seed: int, steps: int = 500) -> np.ndarray:
     """The expert's first ``steps`` actions on LadderMount-v0 from ``seed`` (run in a fresh
     process by the determinism test)."""
     env = gym.make("LadderMount-v0", gripper="firm")

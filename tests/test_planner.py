@@ -400,14 +400,18 @@ def test_the_hands_grasp_from_the_floor_a_rung_both_clamps_reach(robot):
     """On a ladder 0.40 m wide the rung nearest the reaching height, rung 4 at 1.08 m (the
     shoulders' height), is out of reach for both clamps at once: each shoulder's roll at its
     inward limit, one clamp stays 11 cm off it (before the planner chose the grasp rung, the
-    mount had no plan: "no statically stable posture for stance 2"). Nor is rung 3, at
-    0.81 m. The planner grasps rung 5, at 1.36 m, and the mount plans."""
+    mount had no plan: "no statically stable posture for stance 2"). Rung 3, at 0.81 m, is
+    marginal: with proxsuite's AVX2 build its posture stayed 10 mm off and the planner
+    grasped rung 5, at 1.36 m; with the generic build (models/deterministic_proxsuite.py)
+    rung 3's converges. Either way both clamps grasp one rung, not rung 4, and the mount
+    plans."""
     assert grasp_rung_candidates(NARROW_SQUARE)[:3] == [4, 3, 5]
     plan = plan_climb(NARROW_SQUARE, jaw_stop_rad=JAW_STOP, target_rung=1,
                       settings=expert_config("LadderMount-v0").planner,
                       q_start=robot.half_sitting(), robot=robot)
-    assert plan.stances[2].stance == Stance.of(right_foot="floor", left_foot="floor",
-                                               right_hand="rung_5", left_hand="rung_5")
+    both = plan.stances[2].stance
+    assert both.surface("right_hand") == both.surface("left_hand") in ("rung_3", "rung_5")
+    assert both.surface("right_foot") == both.surface("left_foot") == "floor"
     final = plan.stances[-1].stance
     assert {final.surface("right_foot"), final.surface("left_foot")} <= {"rung_1", "rung_2"}
     assert check_plan(plan, robot).passed
