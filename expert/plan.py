@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -21,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from expert.stances import Stance
+from ladder_env.files import write_atomically
 from models.errors import PlanningError
 from models.ladder_spec import LadderSpec
 
@@ -225,16 +225,8 @@ class Plan:
     def save(self, path: str | os.PathLike) -> Path:
         """Writes the plan as JSON, atomically (a temporary file renamed over ``path``)."""
         path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.",
-                                             suffix=".tmp")
-        try:
-            with os.fdopen(handle, "w") as stream:
-                json.dump(self.to_dict(), stream, indent=1)
-            os.replace(temporary, path)
-        except BaseException:
-            Path(temporary).unlink(missing_ok=True)
-            raise
+        text = json.dumps(self.to_dict(), indent=1)
+        write_atomically(path, lambda temporary: temporary.write_text(text))
         return path
 
     @classmethod

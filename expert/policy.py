@@ -8,7 +8,7 @@ state.
 
 :data:`EXPERT_CONFIGS` maps every registered environment id to how the expert solves it.
 Plans are cached per (ladder, gripper, configuration): an evaluation over the same ladder plans
-once.
+once, and a ladder the planner cannot do fails at once after its first try.
 """
 
 from __future__ import annotations
@@ -26,9 +26,11 @@ from expert.online_postures import OnlinePostures
 from expert.plan import Plan
 from expert.plan_execution import PlanExecution
 from expert.plan_process import plan_climb_in_fresh_process
-from expert.planner import PlannerSettings, plan_climb
+from expert.planner import InfeasibilityReport, PlannerSettings, plan_climb
 from expert.robot_model import RobotModel
-from models.errors import ControllerError, PlanningError
+from expert.stances import Stance
+from ladder_env.files import write_atomically
+from models.errors import ControllerError, PlanInfeasibleError, PlanningBudgetError, PlanningError
 from models.ladder_spec import LadderSpec
 
 ALLOWED_DIRECTIONS = ("up", "down")
@@ -121,11 +123,18 @@ def expert_config(env_id: str) -> ExpertConfig:
 class PlanCache:
     """Plans by (ladder, jaw stop, target, configuration, PLAN_REVISION), in memory and
     optionally as JSON files in ``directory`` (shared by processes: each file is written
-    atomically)."""
+    atomically).
+
+    It keeps the planner's failures too (:class:`PlanInfeasibleError`,
+    :class:`PlanningBudgetError`: the planner is deterministic, the same inputs fail the
+    same way), so that an evaluation does not spend minutes again on a ladder the planner
+    could not do (the tasks-v0 climb's seeds 1001 and 1004: 4 to 5 minutes each). Other
+    errors (a bad request, a planning process that crashed) are not kept."""
 
     def __init__(self, directory: str | Path | None = None) -> None:
         self.directory = Path(directory) if directory is not None else None
         self._plans: dict[str, Plan] = {}
+        self._failures: dict[str, PlanInfeasibleError | PlanningBudgetError] = {}
         self.hits = 0
         self.misses = 0
 
@@ -139,13 +148,22 @@ class PlanCache:
         return hashlib.sha256(text.encode()).hexdigest()[:24]
 
     def get(self, key: str) -> Plan | None:
+        """The plan stored under ``key``, or None; raises the planner's failure stored
+        under it (:meth:`put_failure`) instead, if any."""
         if key in self._plans:
             self.hits += 1
             return self._plans[key]
-        if self.directory is not None and (self.directory / f"{key}.json").exists():
-            self._plans[key] = Plan.load(self.directory / f"{key}.json")
+        if key not in self._failures and self.directory is not None:
+            if (self.directory / f"{key}.json").exists():
+                self._plans[key] = Plan.load(self.directory / f"{key}.json")
+                self.hits += 1
+                return self._plans[key]
+            failure_file = self.directory / f"{key}.failure.json"
+            if failure_file.exists():
+                self._failures[key] = _failure_from_dict(json.loads(failure_file.read_text()))
+        if key in self._failures:
             self.hits += 1
-            return self._plans[key]
+            raise self._failures[key]
         self.misses += 1
         return None
 
@@ -153,6 +171,38 @@ class PlanCache:
         self._plans[key] = plan
         if self.directory is not None:
             plan.save(self.directory / f"{key}.json")
+
+    def put_failure(self, key: str, error: PlanInfeasibleError | PlanningBudgetError) -> None:
+        """Keeps the planner's failure for ``key``: :meth:`get` raises it from now on."""
+        self._failures[key] = error
+        if self.directory is not None:
+            text = json.dumps(_failure_to_dict(error), indent=1)
+            write_atomically(self.directory / f"{key}.failure.json",
+                             lambda path: path.write_text(text))
+
+
+def _failure_to_dict(error: PlanInfeasibleError | PlanningBudgetError) -> dict[str, Any]:
+    if isinstance(error, PlanInfeasibleError):
+        report = error.report
+        return {"type": "PlanInfeasibleError",
+                "report": {"stance_index": report.stance_index,
+                           "stance": report.stance.to_list(), "change": report.change,
+                           "constraint": report.constraint, "value": report.value,
+                           "status": report.status}}
+    return {"type": "PlanningBudgetError", "message": str(error)}
+
+
+def _failure_from_dict(data: dict[str, Any]) -> PlanInfeasibleError | PlanningBudgetError:
+    if data.get("type") == "PlanInfeasibleError":
+        report = data["report"]
+        return PlanInfeasibleError(InfeasibilityReport(
+            int(report["stance_index"]), Stance.from_list(report["stance"]),
+            str(report["change"]), str(report["constraint"]), float(report["value"]),
+            str(report["status"])))
+    if data.get("type") == "PlanningBudgetError":
+        return PlanningBudgetError(str(data["message"]))
+    raise PlanningError(f"a cached planning failure of type {data.get('type')!r}; known: "
+                        "'PlanInfeasibleError', 'PlanningBudgetError'")
 
 
 class ExpertPolicy:
@@ -193,9 +243,13 @@ class ExpertPolicy:
         """The plan of this environment's task on ``ladder`` (from the cache if planned)."""
         target = self.task.target_level(ladder)
         key = PlanCache.key(ladder, self.jaw_stop_rad, target, self.config)
-        plan = self.plan_cache.get(key)
+        plan = self.plan_cache.get(key)  # raises a failure planned before
         if plan is None:
-            plan = self._plan(ladder, target)
+            try:
+                plan = self._plan(ladder, target)
+            except (PlanInfeasibleError, PlanningBudgetError) as error:
+                self.plan_cache.put_failure(key, error)
+                raise
             self.plan_cache.put(key, plan)
         return plan
 

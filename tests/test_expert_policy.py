@@ -4,6 +4,7 @@ does not confirm (a jammed jaw the test provokes), in MuJoCo through LadderMount
 
 from __future__ import annotations
 
+import dataclasses
 import multiprocessing
 from concurrent.futures import ProcessPoolExecutor
 
@@ -13,7 +14,14 @@ import pytest
 
 import ladder_env
 from expert.policy import EXPERT_CONFIGS, ExpertConfig, ExpertPolicy, PlanCache, expert_config
-from models.errors import ControllerError
+from expert.planner import InfeasibilityReport
+from expert.stances import Stance
+from models.errors import (
+    ControllerError,
+    PlanInfeasibleError,
+    PlanningBudgetError,
+    PlanningError,
+)
 from models.ladder_spec import ladder_preset
 
 JAM_S = 1.0  # the jaw stays where it is this long after the first shut command
@@ -91,6 +99,46 @@ def test_a_plan_cached_by_an_older_planner_revision_is_not_reused(tmp_path, monk
     newer = PlanCache.key(ladder, 0.3, 1, config)
     assert newer != key
     assert PlanCache(tmp_path).get(newer) is None
+
+def test_a_ladder_the_planner_could_not_do_fails_at_once_from_the_cache(tmp_path, monkeypatch):
+    env = gym.make("LadderMount-v0", gripper="firm")
+    default = expert_config("LadderMount-v0")
+    short_budget = ExpertConfig(planner=dataclasses.replace(default.planner,
+                                                            max_total_iterations=25),
+                                plan_in_fresh_process=False)  # the mount takes about 800
+    obs, info = env.reset(seed=0)
+    with pytest.raises(PlanningBudgetError, match="the budget of 25") as first:
+        ExpertPolicy(env, config=short_budget, plan_cache=PlanCache(tmp_path)).reset(obs, info)
+    assert len(list(tmp_path.glob("*.failure.json"))) == 1
+
+    def plan_again(*args, **kwargs):
+        raise AssertionError("planned again a ladder whose failure is cached")
+
+    monkeypatch.setattr(ExpertPolicy, "_plan", plan_again)
+    cache = PlanCache(tmp_path)  # another process's cache over the same folder
+    for _ in range(2):
+        with pytest.raises(PlanningBudgetError) as again:
+            ExpertPolicy(env, config=short_budget, plan_cache=cache).reset(obs, info)
+        assert str(again.value) == str(first.value)
+    assert (cache.hits, cache.misses) == (2, 0)
+    # Another configuration is another key: it is planned (here, refused by the patch).
+    with pytest.raises(AssertionError, match="planned again"):
+        ExpertPolicy(env, config=default, plan_cache=cache).reset(obs, info)
+    env.close()
+
+
+def test_a_cached_infeasibility_report_comes_back_whole(tmp_path):
+    report = InfeasibilityReport(3, Stance.of(right_foot="rung_1", left_hand="rung_5"),
+                                 "add left_hand on rung_5", "contact:left_hand", 0.006,
+                                 "not_converged")
+    PlanCache(tmp_path).put_failure("k", PlanInfeasibleError(report))
+    with pytest.raises(PlanInfeasibleError) as caught:
+        PlanCache(tmp_path).get("k")
+    assert caught.value.report == report and str(caught.value) == str(report)
+    (tmp_path / "j.failure.json").write_text('{"type": "MemoryError"}')
+    with pytest.raises(PlanningError, match="'MemoryError'; known: 'PlanInfeasibleError'"):
+        PlanCache(tmp_path).get("j")
+
 
 def expert_mount_actions(seed: int, steps: int = 500) -> np.ndarray:
     """The expert's first ``steps`` actions on LadderMount-v0 from ``seed`` (run in a fresh
