@@ -608,6 +608,7 @@ class ShiftPosture(TimedState):
 
 
 LOAD_TOLERANCE_FRACTION = 0.15  # of a large planned force, a sole's load is close enough
+SOLE_SURFACE_NORMAL = np.array([0.0, 0.0, 1.0])  # floor, rung tops, landing: world up
 JAW_INDEX = {"right_hand": 0, "left_hand": 1}  # the controller's jaw targets, the clamp servos
 
 
@@ -624,15 +625,26 @@ class ForceAdmittance(TimedState):
     the strain the model lacks (the bushes, servo sag, clamp gaps), not by the QP: this is
     how a load leaves a limb before it is lifted, or reaches it after it touches down.
     Done when the error stays under ``tolerance_n`` for ``confirm_s``; after ``timeout_s``,
-    "<name>_timeout" if ``required``, else done where it got to (``error_n``: how far)."""
+    "<name>_timeout" if ``required``, else done where it got to (``error_n``: how far).
+
+    With ``normal`` (a unit world direction), only the force along it is controlled and
+    judged: what a sole must carry is its share of the weight. How the rigid model splits
+    the tangential forces between the contacts is arbitrary (its internal forces), and
+    driving a sole that sticks on its rung towards them only strains the legs: judged in
+    3-D, a sole's load within 9-26 N of its plan timed out on three of ten tasks-v0 climbs,
+    its force swinging through the tolerance in every direction."""
 
     def __init__(self, limb: str, target_force_n, name: str, tolerance_n: float = 20.0,
                  admittance_m_per_ns: float = FORCE_ADMITTANCE_M_PER_NS, confirm_s: float = 0.1,
-                 timeout_s: float = 4.0, required: bool = True) -> None:
+                 timeout_s: float = 4.0, required: bool = True, normal=None) -> None:
         self.limb, self.target_force = limb, np.asarray(target_force_n, dtype=float)
         self.tolerance, self.admittance = tolerance_n, admittance_m_per_ns
         self.confirm_s, self.timeout_s, self.name = confirm_s, timeout_s, name
         self.required = required
+        self.normal = None if normal is None else np.asarray(normal, dtype=float)
+        if self.normal is not None and not (self.normal.shape == (3,) and np.isclose(
+                np.linalg.norm(self.normal), 1.0)):
+            raise ControllerError(f"{name}: normal {normal} is not a unit 3-vector")
         self.error_n = np.inf
 
     def start(self, context: ClimbContext, sensed: dict) -> None:
@@ -649,6 +661,8 @@ class ForceAdmittance(TimedState):
         self.tick(context)
         position, _ = context.limb_tasks[self.limb]
         error = context.external_force(self.limb, sensed) - self.target_force
+        if self.normal is not None:
+            error = self.normal * (self.normal @ error)
         position.set_target(position.target + self.admittance * error * context.controller.dt)
         self.error_n = float(np.linalg.norm(error))
         if self.error_n < self.tolerance:
@@ -698,10 +712,14 @@ class Load(ForceAdmittance):
 
     def __init__(self, target: PlannedContact, **kwargs) -> None:
         force = target.forces_world.sum(axis=0)
+        if target.limb in SOLE_FRAMES:  # a sole: its load along the surface's normal
+            kwargs.setdefault("normal", SOLE_SURFACE_NORMAL)
+        judged = force if kwargs.get("normal") is None else (
+            np.asarray(kwargs["normal"]) @ force)
         # The planned force is the rigid model's: within 20 N, or LOAD_TOLERANCE_FRACTION of a
-        # large one, the sole carries its share.
+        # large one, the limb carries its share.
         kwargs.setdefault("tolerance_n", max(20.0, LOAD_TOLERANCE_FRACTION
-                                             * float(np.linalg.norm(force))))
+                                             * float(np.linalg.norm(judged))))
         super().__init__(target.limb, force, f"load_{target.limb}", **kwargs)
 
 

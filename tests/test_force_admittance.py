@@ -8,10 +8,11 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from expert.climbing_states import ForceAdmittance
+from expert.climbing_states import ForceAdmittance, Load
 from expert.fsm import DONE
 from expert.robot_model import RobotModel
 from expert.tasks import FrameOrientationTask, FramePositionTask
+from models.errors import ControllerError
 
 DT = 0.005
 
@@ -68,3 +69,42 @@ def test_a_force_within_tolerance_is_confirmed_and_the_gains_restored(robot):
     position, orientation = context.limb_tasks["right_hand"]
     assert (position.weight, orientation.weight) == (400.0, 20.0)
     assert position.stiffness == orientation.stiffness == 30.0
+
+
+UP = (0.0, 0.0, 1.0)
+
+
+def test_a_load_along_a_normal_ignores_the_tangential_split(robot):
+    """A sole's planned (60, 0, 200) N with (-40, 30, 205) N measured: 105 N off in 3-D but
+    5 N along the normal: confirmed; the target moved only along the normal (the
+    tangential error would have dragged the sole along its rung)."""
+    context = context_measuring(robot, (-40.0, 30.0, 205.0))
+    state = ForceAdmittance("right_hand", (60.0, 0.0, 200.0), "load", tolerance_n=20.0,
+                            normal=UP, timeout_s=1.0)
+    assert run_to_end(state, context) == pytest.approx(0.1 / DT, abs=1)
+    assert state.output() == DONE and state.error_n == pytest.approx(5.0)
+    # 6e-4 x 5 N x 0.1 s along +z (the measured force is above its target: the limb yields)
+    target = context.limb_tasks["right_hand"][0].target
+    np.testing.assert_allclose(target, [0.0, 0.0, 3e-4], atol=2e-5)
+    assert target[0] == target[1] == 0.0
+    # Judged in 3-D, the same reading is 105 N off: it times out.
+    context = context_measuring(robot, (-40.0, 30.0, 205.0))
+    state = ForceAdmittance("right_hand", (60.0, 0.0, 200.0), "load", tolerance_n=20.0,
+                            timeout_s=0.5)
+    assert run_to_end(state, context) == pytest.approx(0.5 / DT, abs=1)
+    assert state.output() == "load_timeout: right_hand force off its target by 105 N"
+
+
+def test_a_normal_that_is_not_a_unit_vector_is_refused():
+    with pytest.raises(ControllerError, match=r"normal \(0.0, 0.0, 2.0\) is not a unit"):
+        ForceAdmittance("right_foot", (0.0, 0.0, 100.0), "load", normal=(0.0, 0.0, 2.0))
+
+
+def test_a_soles_load_is_its_normal_force_a_clamps_is_3d():
+    forces = np.array([[30.0, 0.0, 90.0], [30.0, 0.0, 110.0]])  # (60, 0, 200) N in all
+    sole = Load(SimpleNamespace(limb="right_foot", forces_world=forces))
+    np.testing.assert_array_equal(sole.normal, UP)
+    assert sole.tolerance == pytest.approx(0.15 * 200.0)  # of the normal force
+    clamp = Load(SimpleNamespace(limb="right_hand", forces_world=forces))
+    assert clamp.normal is None
+    assert clamp.tolerance == pytest.approx(0.15 * np.hypot(60.0, 200.0))
