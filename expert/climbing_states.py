@@ -20,6 +20,7 @@ rad, N, s. Never imports mujoco: the states read the observation's sensors only.
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -35,7 +36,12 @@ from expert.plan import Plan, PlannedContact, PlannedStance
 from expert.robot_model import BODY_JOINTS
 from expert.sole_load_control import SoleLoadControl
 from expert.stance_contacts import qp_contact
-from expert.stance_problem import SOLE_EDGE_MARGIN_M, SOLE_MIN_Y_M, clearance_pairs
+from expert.stance_problem import (
+    SOLE_EDGE_MARGIN_M,
+    SOLE_MIN_Y_M,
+    clearance_pairs,
+    contact_geoms,
+)
 from expert.stances import LIMB_JOINT_PREFIX, LimbContact, Stance, rung_index
 from expert.tasks import ComTask, FrameOrientationTask, FramePositionTask, PostureTask
 from expert.wrist_torque_control import WristTorqueControl
@@ -64,6 +70,7 @@ FORCE_ADMITTANCE_M_PER_NS = 6e-4
 # LadderClimb-v0's first rung (0.50 m preset) swung +-70 N about its target, 0.55 s a cycle,
 # until its 4 s ran out.
 FOOT_LOAD_ADMITTANCE_M_PER_NS = 3e-4
+FORCE_JUDGING_WINDOW_S = 0.25  # a force admittance is judged on its error's mean over this
 # Standing, a held clamp's load control (expert.clamp_load_control): 100 N off its target
 # moves the model's clamp 4 cm/s, at most 4 cm from where it was held. At 2e-4 it lagged the
 # weight shift of LadderMount-v0's 0.50 m preset by 50 N, the left wrist pitch at 99 % of its
@@ -154,6 +161,9 @@ class ClimbContext:
     planned_forces: dict[str, np.ndarray] = field(default_factory=dict)
     feet_feedback_gain: float = FEET_FEEDBACK_GAIN
     exempt: list[LimbContact] = field(default_factory=list)  # limbs touching outside the QP
+    # Limbs being unloaded where they hold: their contact geoms exempt against every ladder
+    # shape (:class:`Unload`).
+    unloading: list[LimbContact] = field(default_factory=list)
     _sensed_at_s: float = field(default=-1.0, repr=False)  # sensed_frame_position's last tick
     # Per free limb, the filtered offset [m] of its model frame from the sensed one.
     sensed_offsets: dict[str, np.ndarray] = field(default_factory=dict)
@@ -314,10 +324,13 @@ class ClimbContext:
 
     def refresh_collision_pairs(self) -> None:
         """Every robot geom against every ladder shape, but each contact's own geoms against
-        its surface (the QP's contacts and ``exempt``, as the planner's clearance pairs)."""
+        its surface (the QP's contacts and ``exempt``, as the planner's clearance pairs), and
+        the contact geoms of the limbs ``unloading`` against any."""
         pairs = clearance_pairs(self.collision.geometry, self.support(),
                                 also_touching=tuple(self.exempt))
-        self.collision.pairs = [(p.robot_geom, p.other_geom) for p in pairs]
+        unloading = {geom for limb in self.unloading for geom in contact_geoms(limb)}
+        self.collision.pairs = [(p.robot_geom, p.other_geom) for p in pairs
+                                if p.robot_geom not in unloading]
 
     def grip(self, hand: str) -> None:
         """Shuts the clamp of ``hand`` (a limb name) on its bar, under gripper force control
@@ -624,8 +637,12 @@ class ForceAdmittance(TimedState):
     model's and the servos are position-controlled, so the real load on a contact is set by
     the strain the model lacks (the bushes, servo sag, clamp gaps), not by the QP: this is
     how a load leaves a limb before it is lifted, or reaches it after it touches down.
-    Done when the error stays under ``tolerance_n`` for ``confirm_s``; after ``timeout_s``,
-    "<name>_timeout" if ``required``, else done where it got to (``error_n``: how far).
+    Done when the error's mean over the last ``window_s`` is under ``tolerance_n``; after
+    ``timeout_s``, "<name>_timeout" if ``required``, else done where it got to
+    (``error_n``: that mean's norm). The mean, not each reading: against the ladder's stiff
+    bars the admittance can end in a chatter about its target (a clamp unloaded from its
+    rung struck front and back, +-60 N in x flipping within 0.1 s about 10 N, for the last
+    2.5 s of its 4 s on seed 1006 of tasks-v0's climb) that the next state ends anyway.
 
     With ``normal`` (a unit world direction), only the force along it is controlled and
     judged: what a sole must carry is its share of the weight. How the rigid model splits
@@ -635,11 +652,12 @@ class ForceAdmittance(TimedState):
     its force swinging through the tolerance in every direction."""
 
     def __init__(self, limb: str, target_force_n, name: str, tolerance_n: float = 20.0,
-                 admittance_m_per_ns: float = FORCE_ADMITTANCE_M_PER_NS, confirm_s: float = 0.1,
-                 timeout_s: float = 4.0, required: bool = True, normal=None) -> None:
+                 admittance_m_per_ns: float = FORCE_ADMITTANCE_M_PER_NS,
+                 window_s: float = FORCE_JUDGING_WINDOW_S, timeout_s: float = 4.0,
+                 required: bool = True, normal=None) -> None:
         self.limb, self.target_force = limb, np.asarray(target_force_n, dtype=float)
         self.tolerance, self.admittance = tolerance_n, admittance_m_per_ns
-        self.confirm_s, self.timeout_s, self.name = confirm_s, timeout_s, name
+        self.window_s, self.timeout_s, self.name = window_s, timeout_s, name
         self.required = required
         self.normal = None if normal is None else np.asarray(normal, dtype=float)
         if self.normal is not None and not (self.normal.shape == (3,) and np.isclose(
@@ -655,7 +673,7 @@ class ForceAdmittance(TimedState):
         position.weight, orientation.weight = 1000.0, 100.0
         position.stiffness = orientation.stiffness = 100.0
         position.damping = orientation.damping = 20.0
-        self.within_s = 0.0
+        self.errors = deque(maxlen=max(1, round(self.window_s / context.controller.dt)))
 
     def run(self, context: ClimbContext, sensed: dict) -> bool:
         self.tick(context)
@@ -664,12 +682,9 @@ class ForceAdmittance(TimedState):
         if self.normal is not None:
             error = self.normal * (self.normal @ error)
         position.set_target(position.target + self.admittance * error * context.controller.dt)
-        self.error_n = float(np.linalg.norm(error))
-        if self.error_n < self.tolerance:
-            self.within_s += context.controller.dt
-        else:
-            self.within_s = 0.0
-        if self.within_s >= self.confirm_s:
+        self.errors.append(error)
+        self.error_n = float(np.linalg.norm(np.mean(self.errors, axis=0)))
+        if len(self.errors) == self.errors.maxlen and self.error_n < self.tolerance:
             return True
         if self.elapsed_s >= self.timeout_s:
             if self.required:
@@ -688,7 +703,15 @@ class ForceAdmittance(TimedState):
 
 class Unload(ForceAdmittance):
     """Takes ``limb``'s contact out of the QP and unloads it on the real robot
-    (:class:`ForceAdmittance` to zero force), the core tasks holding the body."""
+    (:class:`ForceAdmittance` to zero force), the core tasks holding the body.
+
+    Meanwhile the limb's contact geoms are exempt from collision avoidance against every
+    ladder shape, not only against the bar it holds: the limb stays where it holds, moving a
+    few cm along its load, and the controller's model of it may lie centimetres from the
+    real one (after two rungs of tasks-v0's climb, seed 1000, the model's left clamp was
+    29 mm from the real one along the rung, 12 mm inside the stringer while the real clamp
+    held 17 mm clear of it; its collision row pinned the model clamp while its unload moved
+    the target 25 cm, the load unchanged, 104 N)."""
 
     def __init__(self, limb: str, threshold_n: float = 20.0, **kwargs) -> None:
         super().__init__(limb, np.zeros(3), f"unload_{limb}", tolerance_n=threshold_n,
@@ -698,11 +721,18 @@ class Unload(ForceAdmittance):
         contact = context.controller.qp.contacts[self.limb]
         context.release_grip(self.limb)
         context.controller.remove_contact(self.limb)
-        context.exempt.append(LimbContact(self.limb, context.surfaces.pop(self.limb)))
+        held = LimbContact(self.limb, context.surfaces.pop(self.limb))
+        context.exempt.append(held)
+        context.unloading.append(held)
         context.refresh_collision_pairs()
         context.apply_support_mode()
         context.limb_task(self.limb, contact.frame)
         super().start(context, sensed)
+
+    def teardown(self, context: ClimbContext) -> None:
+        super().teardown(context)
+        context.unloading = [limb for limb in context.unloading if limb.limb != self.limb]
+        context.refresh_collision_pairs()
 
 
 class Load(ForceAdmittance):

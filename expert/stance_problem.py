@@ -194,6 +194,12 @@ def contact_target(ladder: LadderSpec, limb: LimbContact, jaw_stop_rad: float,
                          turn_range=turn, turn_reference=np.array([0.0, 0.0, 1.0]))
 
 
+def contact_geoms(limb: LimbContact) -> tuple[str, ...]:
+    """The robot geoms with which ``limb`` touches its surface: a sole, or a clamp's palm,
+    walls and jaw."""
+    return tuple(g.format(s=limb.side) for g in _OWN_GEOMS["foot" if limb.is_foot else "hand"])
+
+
 def clearance_pairs(collision: CollisionGeometry, stance: Stance,
                     margin_m: float = CLEARANCE_MARGIN_M,
                     released: LimbContact | None = None,
@@ -205,8 +211,7 @@ def clearance_pairs(collision: CollisionGeometry, stance: Stance,
     surface outside the stance: one leaving it, or coming down onto it)."""
     own: dict[str, set[str]] = {}
     for limb in stance.contacts + ((released,) if released else ()) + tuple(also_touching):
-        geoms = _OWN_GEOMS["foot" if limb.is_foot else "hand"]
-        own.setdefault(limb.surface, set()).update(g.format(s=limb.side) for g in geoms)
+        own.setdefault(limb.surface, set()).update(contact_geoms(limb))
     return [ClearancePair(robot_geom, ladder_geom, _pair_margin(robot_geom, ladder_geom, margin_m))
             for robot_geom in collision.robot_names for ladder_geom in collision.ladder_names
             if robot_geom not in own.get(ladder_geom, ())]

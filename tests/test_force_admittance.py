@@ -63,7 +63,7 @@ def test_a_load_that_is_not_required_goes_on_where_it_got_to(robot):
 def test_a_force_within_tolerance_is_confirmed_and_the_gains_restored(robot):
     context = context_measuring(robot, (5.0, 0.0, 145.0))
     state = ForceAdmittance("right_hand", (0.0, 0.0, 150.0), "load_right_hand", tolerance_n=20.0,
-                            confirm_s=0.1)
+                            window_s=0.1)
     assert run_to_end(state, context) == pytest.approx(0.1 / DT, abs=1)
     assert state.output() == DONE
     position, orientation = context.limb_tasks["right_hand"]
@@ -81,11 +81,11 @@ def test_a_load_along_a_normal_ignores_the_tangential_split(robot):
     context = context_measuring(robot, (-40.0, 30.0, 205.0))
     state = ForceAdmittance("right_hand", (60.0, 0.0, 200.0), "load", tolerance_n=20.0,
                             normal=UP, timeout_s=1.0)
-    assert run_to_end(state, context) == pytest.approx(0.1 / DT, abs=1)
+    assert run_to_end(state, context) == pytest.approx(0.25 / DT, abs=1)
     assert state.output() == DONE and state.error_n == pytest.approx(5.0)
-    # 6e-4 x 5 N x 0.1 s along +z (the measured force is above its target: the limb yields)
+    # 6e-4 x 5 N x 0.25 s along +z (the measured force is above its target: the limb yields)
     target = context.limb_tasks["right_hand"][0].target
-    np.testing.assert_allclose(target, [0.0, 0.0, 3e-4], atol=2e-5)
+    np.testing.assert_allclose(target, [0.0, 0.0, 7.5e-4], atol=2e-5)
     assert target[0] == target[1] == 0.0
     # Judged in 3-D, the same reading is 105 N off: it times out.
     context = context_measuring(robot, (-40.0, 30.0, 205.0))
@@ -108,3 +108,31 @@ def test_a_soles_load_is_its_normal_force_a_clamps_is_3d():
     clamp = Load(SimpleNamespace(limb="right_hand", forces_world=forces))
     assert clamp.normal is None
     assert clamp.tolerance == pytest.approx(0.15 * np.hypot(60.0, 200.0))
+
+
+def context_measuring_in_turn(robot, forces_n, ticks_each: int) -> SimpleNamespace:
+    """As :func:`context_measuring`, the force taking the values of ``forces_n`` in turn,
+    each for ``ticks_each`` readings."""
+    context = context_measuring(robot, (0.0, 0.0, 0.0))
+    readings = iter(range(10**9))
+    context.external_force = lambda limb, sensed: np.asarray(
+        forces_n[next(readings) // ticks_each % len(forces_n)], dtype=float)
+    return context
+
+
+def test_an_unload_chattering_about_zero_is_judged_on_its_mean(robot):
+    """A clamp struck front and back of its rung, +-60 N in x at 4 Hz about (0, 0, 10) N
+    (as on seed 1006 of tasks-v0's climb): never within 20 N reading by reading, but 10 N
+    on the mean of its 0.25 s window: done once that window is full."""
+    chatter = ((60.0, 0.0, 10.0), (-60.0, 0.0, 10.0))
+    state = ForceAdmittance("right_hand", (0.0, 0.0, 0.0), "unload", tolerance_n=20.0,
+                            timeout_s=4.0)
+    assert run_to_end(state, context_measuring_in_turn(robot, chatter, 25)) == 50
+    assert state.output() == DONE and state.error_n == pytest.approx(10.0)
+    # About (30, 0, 10) N instead, its mean stays 32 N off: it times out.
+    state = ForceAdmittance("right_hand", (0.0, 0.0, 0.0), "unload", tolerance_n=20.0,
+                            timeout_s=1.0)
+    biased = ((90.0, 0.0, 10.0), (-30.0, 0.0, 10.0))
+    assert run_to_end(state, context_measuring_in_turn(robot, biased, 25)) == pytest.approx(
+        1.0 / DT, abs=1)
+    assert state.output() == "unload_timeout: right_hand force off its target by 32 N"
