@@ -744,13 +744,12 @@ class Load(ForceAdmittance):
         force = target.forces_world.sum(axis=0)
         if target.limb in SOLE_FRAMES:  # a sole: its load along the surface's normal
             kwargs.setdefault("normal", SOLE_SURFACE_NORMAL)
-        judged = force if kwargs.get("normal") is None else (
-            np.asarray(kwargs["normal"]) @ force)
+        super().__init__(target.limb, force, f"load_{target.limb}", **kwargs)
+        judged = force if self.normal is None else self.normal @ force
         # The planned force is the rigid model's: within 20 N, or LOAD_TOLERANCE_FRACTION of a
         # large one, the limb carries its share.
-        kwargs.setdefault("tolerance_n", max(20.0, LOAD_TOLERANCE_FRACTION
-                                             * float(np.linalg.norm(judged))))
-        super().__init__(target.limb, force, f"load_{target.limb}", **kwargs)
+        if "tolerance_n" not in kwargs:
+            self.tolerance = max(20.0, LOAD_TOLERANCE_FRACTION * float(np.linalg.norm(judged)))
 
 
 class OpenClamp(TimedState):

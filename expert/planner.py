@@ -36,6 +36,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -201,6 +202,17 @@ class InfeasibilityReport:
     constraint: str
     value: float
     status: str
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"stance_index": self.stance_index, "stance": self.stance.to_list(),
+                "change": self.change, "constraint": self.constraint, "value": self.value,
+                "status": self.status}
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> InfeasibilityReport:
+        return cls(int(data["stance_index"]), Stance.from_list(data["stance"]),
+                   str(data["change"]), str(data["constraint"]), float(data["value"]),
+                   str(data["status"]))
 
     def __str__(self) -> str:
         after = f" (after: {self.change})" if self.change else ""

@@ -28,7 +28,6 @@ from expert.plan_execution import PlanExecution
 from expert.plan_process import plan_climb_in_fresh_process
 from expert.planner import InfeasibilityReport, PlannerSettings, plan_climb
 from expert.robot_model import RobotModel
-from expert.stances import Stance
 from ladder_env.files import write_atomically
 from models.errors import ControllerError, PlanInfeasibleError, PlanningBudgetError, PlanningError
 from models.ladder_spec import LadderSpec
@@ -150,17 +149,16 @@ class PlanCache:
     def get(self, key: str) -> Plan | None:
         """The plan stored under ``key``, or None; raises the planner's failure stored
         under it (:meth:`put_failure`) instead, if any."""
+        if key not in self._plans and key not in self._failures and self.directory is not None:
+            plan_file = self.directory / f"{key}.json"
+            failure_file = self.directory / f"{key}.failure.json"
+            if plan_file.exists():
+                self._plans[key] = Plan.load(plan_file)
+            elif failure_file.exists():
+                self._failures[key] = _failure_from_dict(json.loads(failure_file.read_text()))
         if key in self._plans:
             self.hits += 1
             return self._plans[key]
-        if key not in self._failures and self.directory is not None:
-            if (self.directory / f"{key}.json").exists():
-                self._plans[key] = Plan.load(self.directory / f"{key}.json")
-                self.hits += 1
-                return self._plans[key]
-            failure_file = self.directory / f"{key}.failure.json"
-            if failure_file.exists():
-                self._failures[key] = _failure_from_dict(json.loads(failure_file.read_text()))
         if key in self._failures:
             self.hits += 1
             raise self._failures[key]
@@ -183,22 +181,13 @@ class PlanCache:
 
 def _failure_to_dict(error: PlanInfeasibleError | PlanningBudgetError) -> dict[str, Any]:
     if isinstance(error, PlanInfeasibleError):
-        report = error.report
-        return {"type": "PlanInfeasibleError",
-                "report": {"stance_index": report.stance_index,
-                           "stance": report.stance.to_list(), "change": report.change,
-                           "constraint": report.constraint, "value": report.value,
-                           "status": report.status}}
+        return {"type": "PlanInfeasibleError", "report": error.report.to_dict()}
     return {"type": "PlanningBudgetError", "message": str(error)}
 
 
 def _failure_from_dict(data: dict[str, Any]) -> PlanInfeasibleError | PlanningBudgetError:
     if data.get("type") == "PlanInfeasibleError":
-        report = data["report"]
-        return PlanInfeasibleError(InfeasibilityReport(
-            int(report["stance_index"]), Stance.from_list(report["stance"]),
-            str(report["change"]), str(report["constraint"]), float(report["value"]),
-            str(report["status"])))
+        return PlanInfeasibleError(InfeasibilityReport.from_dict(data["report"]))
     if data.get("type") == "PlanningBudgetError":
         return PlanningBudgetError(str(data["message"]))
     raise PlanningError(f"a cached planning failure of type {data.get('type')!r}; known: "
