@@ -789,6 +789,12 @@ class OpenClamp(TimedState):
 FOOT_LIFT_M = 0.04  # a sole leaves its surface, and crosses over a rung, this high above it
 FOOT_CLEARANCE_M = 0.03  # a sole's front passes this far behind a rung's back face
 FOOT_SWING_CLEARANCE_M = 0.035  # a rising sole's side stays this far inside a stringer [m]
+# A sole whose transfer stops short of its place over a rung lands that far behind it along its
+# length, up to this [m]: the planned rung lies RUNG_AHEAD_OF_ANKLE_M (30 mm) ahead of the sole
+# site, 105 mm behind its toe; 35 mm further forward it is still 70 mm inside the toe. (On
+# LadderClimb-v0, firm, tasks-v0, three of five blocked foot transfers stopped 20-30 mm short,
+# the model's shin on its security distance under the rung above.)
+SOLE_LENGTH_SLACK_M = 0.035
 # A clamp leaves, and approaches, its bar from this far behind it: past the wide-open lip
 # (about 7.5 cm from the bar's axis in the cavity to clear of the lip's tip, plus a margin);
 # 16 cm left the arm of a standing robot, which must lean on its other hand, no reach.
@@ -870,6 +876,20 @@ def sole_along_rung_slack(ladder: LadderSpec, target: PlannedContact, sensed_y_m
     side = np.sign(target.placement_world[1, 3]) or 1.0
     outer = ladder.clear_width / 2 - hrp2_spec.SOLE_HALF_WIDTH_M - SOLE_EDGE_MARGIN_M
     return SOLE_MIN_Y_M <= side * sensed_y_m <= outer
+
+
+def sole_length_shortfall(target: PlannedContact, here: np.ndarray, place: np.ndarray
+                          ) -> float | None:
+    """How far [m] a sole at ``here`` (its site, world) is behind ``place`` (its planned place
+    over ``target``'s rung, or the approach's start above it) along the sole's length (its x
+    axis), when it may land that far behind: at most SOLE_LENGTH_SLACK_M, or ahead (0: none to
+    make up). None for a limb that is no sole bound for a rung, or a sole farther behind."""
+    if not target.limb.endswith("foot") or rung_index(target.surface) is None:
+        return None
+    behind = float((place - here) @ target.placement_world[:3, 0])
+    if behind > SOLE_LENGTH_SLACK_M:
+        return None
+    return max(behind, 0.0)
 
 
 def hand_waypoints(ladder: LadderSpec, here: pin.SE3, target: PlannedContact
@@ -957,7 +977,9 @@ class Transfer(TimedState):
     posture). Done when the last waypoint is reached within ``reach_m`` (None: 30 mm for a
     clamp on the ladder, where its orientation also weighs less while it is carried, 15 mm
     otherwise: see LADDER_HAND_POSITION_WEIGHT);
-    "transfer_blocked" after ``timeout_s`` beyond the path's time; "grasp_lost: <hand> ..."
+    a sole stopped over its rung then may land short of its place along its length
+    (:func:`sole_length_shortfall`); else "transfer_blocked" after ``timeout_s`` beyond the
+    path's time; "grasp_lost: <hand> ..."
     as soon as a clamp the robot holds by opens (:class:`GraspLossWatch`), the limb stopped
     where it is (``lost_limb`` names the clamp)."""
 
@@ -1030,9 +1052,24 @@ class Transfer(TimedState):
             if error <= self.reach:
                 return True
             if self.elapsed_s >= self.segment_s * segments + self.timeout_s:
+                if self._lands_short(context, here):
+                    return True  # the approach goes down from there (sole_length_shortfall)
                 self._output = f"transfer_blocked: {self.limb} {error * 1e3:.0f} mm short"
                 return True
         return False
+
+    def _lands_short(self, context: ClimbContext, here: np.ndarray) -> bool:
+        """Whether a sole stopped at ``here`` (sensed) over its rung may land there: behind its
+        approach's start along its length within SOLE_LENGTH_SLACK_M, within reach of it in
+        the other directions."""
+        end = self.waypoints[-1]
+        shortfall = sole_length_shortfall(self.target, here, end)
+        if shortfall is None:
+            return False
+        miss = end - here - shortfall * self.target.placement_world[:3, 0]
+        if sole_along_rung_slack(context.plan.ladder, self.target, float(here[1])):
+            miss[1] = 0.0
+        return float(np.linalg.norm(miss)) <= self.reach
 
 
 class Approach(TimedState):
@@ -1070,6 +1107,10 @@ class Approach(TimedState):
         if not self.is_hand and sole_along_rung_slack(context.plan.ladder, self.target,
                                                       float(self.begin[1])):
             goal[1] = self.begin[1]  # straight down onto the rung, where the sole is along it
+        shortfall = sole_length_shortfall(self.target, self.begin, goal)
+        if shortfall is not None and shortfall > LIMB_TRANSFER_REACH_M:
+            # A transfer stopped short over the rung (Transfer._lands_short): straight down.
+            goal -= shortfall * self.target.placement_world[:3, 0]
         direction = goal - self.begin
         self.length = float(np.linalg.norm(direction))
         self.direction = direction / max(self.length, 1e-9)

@@ -1,7 +1,7 @@
 """The free limbs' paths (expert.climbing_states.foot_waypoints): a sole carried from one rung
 to the next keeps its side clear of the stringers until it is carried over its rung; a sole
 bound for a rung may land where it is along the rung, on its own side, clear of the stringer
-(sole_along_rung_slack)."""
+(sole_along_rung_slack), and short of its place along its length (sole_length_shortfall)."""
 
 import numpy as np
 import pytest
@@ -9,9 +9,11 @@ import pytest
 from expert.climbing_states import (
     FOOT_LIFT_M,
     FOOT_SWING_CLEARANCE_M,
+    SOLE_LENGTH_SLACK_M,
     foot_waypoints,
     sole_along_rung_slack,
     sole_clear_x,
+    sole_length_shortfall,
 )
 from expert.stance_problem import SOLE_EDGE_MARGIN_M, SOLE_MIN_Y_M
 from expert.plan import PlannedContact
@@ -80,3 +82,30 @@ def test_a_sole_lands_where_it_is_along_its_rung_only_on_its_side_clear_of_the_s
                            target.points_in_frame, target.normals_in_frame,
                            target.forces_world, target.placement_world, 1.0)
     assert not sole_along_rung_slack(ladder, clamp, y)  # a clamp's place is its approach's
+
+
+def test_a_sole_lands_short_of_its_place_along_its_length_only_within_the_slack():
+    """A sole's transfer that stops behind its place over the rung (the model's shin on its
+    security distance under the rung above) may land there, the rung further towards its
+    toe, up to SOLE_LENGTH_SLACK_M; farther behind, or a clamp or a floor, it may not."""
+    ladder = ladder_preset("iso14122").replace(clear_width=0.50)
+    target = sole_on_rung(ladder, 2, -climbing_foot_half_spacing(ladder))
+    place = target.placement_world[:3, 3]
+    along = target.placement_world[:3, 0]
+    assert sole_length_shortfall(target, place - 0.025 * along, place) == pytest.approx(0.025)
+    assert sole_length_shortfall(target, place + 0.01 * along, place) == 0.0  # ahead: none
+    sideways = place - 0.02 * along + [0.0, 0.03, 0.01]  # only the length counts here
+    assert sole_length_shortfall(target, sideways, place) == pytest.approx(0.02)
+    too_far = place - (SOLE_LENGTH_SLACK_M + 0.002) * along
+    assert sole_length_shortfall(target, too_far, place) is None
+    # The slack keeps the planned rung under the sole, well inside its toe.
+    rung_ahead = ladder.rung_center(2)[0] - place[0]
+    assert hrp2_spec.SOLE_FRONT_M - (rung_ahead + SOLE_LENGTH_SLACK_M) > 0.05
+    clamp = PlannedContact("right_hand", "rung_2", "clamp_on_bar", "cylindrical", "r_gripper",
+                           target.points_in_frame, target.normals_in_frame,
+                           target.forces_world, target.placement_world, 1.0)
+    assert sole_length_shortfall(clamp, place - 0.02 * along, place) is None
+    on_floor = PlannedContact("right_foot", "floor", "sole_on_plane", "planar", "r_sole",
+                              target.points_in_frame, target.normals_in_frame,
+                              target.forces_world, target.placement_world, 1.0)
+    assert sole_length_shortfall(on_floor, place - 0.02 * along, place) is None
