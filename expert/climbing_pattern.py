@@ -12,6 +12,10 @@ A sequence is a list of stances, each differing from the next by one contact add
 * :func:`user_sequence` checks a user's list of contact changes (teleoperation) from a start
   stance and returns the stances it goes through.
 * :func:`reverse_sequence` is the descent: the same stances in the opposite order.
+* :func:`descending_sequence` is the descent from a stance on the ladder that no climb passes
+  through (``LadderDescend-v0`` starts with the feet staggered on two rungs, a stance the
+  ``one_rung`` pattern never takes): the fewest moves, each limb one rung down, to a stance of
+  the climb, then the climb's stances from there in reverse.
 
 Rules the automatic sequence keeps (a move that would break one is skipped): no two feet on one
 rung of a ladder too narrow for two soles side by side (the seed paper's Fig. 1); hands at most on
@@ -21,7 +25,7 @@ a foot only as far as the least of it below every hand.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -36,6 +40,7 @@ __all__ = [
     "ClimbingPattern",
     "climbing_sequence",
     "default_pattern",
+    "descending_sequence",
     "grasp_rung_candidates",
     "hand_above_foot_window",
     "resolve_pattern",
@@ -304,3 +309,96 @@ def user_sequence(start: Stance, changes: list[ContactChange | tuple[str, str, s
 def reverse_sequence(stances: list[Stance]) -> list[Stance]:
     """The descent: the climb's stances in the opposite order (each still one change apart)."""
     return list(reversed(stances))
+
+
+# Climbing down, a hand leaves its rung as far above the feet as the pattern's window lets it;
+# reversed, the one_rung climb's (0.85, 1.35) m lets it leave 1.31 m above them (iso14122), the
+# body hanging from it, and its unload failed (LadderDescend-v0, firm, seed 0: 37 N left on the
+# left clamp after 4 s, the model's clamp 9 cm into its bar). The climb's hands leave 1.05 m
+# above the feet; a descent keeps them at (0.6, 1.1) m, so that its hands do too.
+DESCENT_HAND_ABOVE_FOOT_M = (0.6, 1.1)
+
+
+def descending_sequence(ladder: LadderSpec, start: Stance,
+                        pattern: ClimbingPattern | str | None = None,
+                        grasp_rung: int | None = None,
+                        hand_above_foot_m: tuple[float, float] | None = DESCENT_HAND_ABOVE_FOOT_M
+                        ) -> list[Stance]:
+    """The stances of climbing down ``ladder`` from ``start`` (all four limbs on rungs) to the
+    floor: the fewest moves, each taking one limb one rung down, to a stance of the climb
+    (:func:`climbing_sequence` with ``pattern`` and ``grasp_rung``, until both feet are as
+    high as the start's higher foot), then the climb's stances from there back to the floor.
+
+    The moves keep the climb's rules mirrored: no two feet on one rung of a ladder too narrow
+    for two soles; a hand goes down only as far as the least of
+    :func:`hand_above_foot_window` above every foot, a foot only as far as the most below
+    every hand.
+
+    Raises:
+        PlanningError: a start with a limb off the ladder's rungs, or none of the climb's
+            stances within reach of it.
+    """
+    pattern = resolve_pattern(ladder, pattern)
+    if hand_above_foot_m is not None:
+        pattern = replace(pattern, hand_above_foot_m=tuple(hand_above_foot_m))
+    for limb in LIMBS:
+        surface = start.surface(limb)
+        if rung_index(surface) is None or rung_index(surface) > ladder.n_rungs:
+            raise PlanningError(f"descent from {start}: {limb} on {surface!r}; a descent "
+                                f"starts with every limb on one of the {ladder.n_rungs} rungs")
+    # The climb until both feet are as high as the start's higher foot: past the start's
+    # height (climbed to the top, a pattern may stall below it).
+    top_foot = max(_level(start.surface(foot)) for foot in FEET)
+    climb = climbing_sequence(ladder, pattern, target_rung=top_foot, grasp_rung=grasp_rung)
+    on_climb = {_surfaces(stance): index for index, stance in enumerate(climb)}
+    share = _feet_share_rungs(ladder)
+    # Breadth first over one-rung-down moves: the first climb stance found is the nearest.
+    paths: dict[tuple, list[Stance]] = {_surfaces(start): [start]}
+    frontier = [start]
+    while frontier:
+        reached = [s for s in frontier if _surfaces(s) in on_climb]
+        if reached:
+            best = max(reached, key=lambda s: on_climb[_surfaces(s)])  # the highest: fewest after
+            index = on_climb[_surfaces(best)]
+            return paths[_surfaces(best)] + reverse_sequence(climb[:index])
+        following = []
+        for stance in frontier:
+            for limb in LIMBS:
+                level = _level(stance.surface(limb)) - 1
+                if level < 1:
+                    continue
+                moved = Stance(tuple(c for c in stance.contacts if c.limb != limb)
+                               + (LimbContact(limb, rung(level)),))
+                if not _reaches_down(ladder, pattern, moved, limb):
+                    continue
+                if limb in FEET and not share:
+                    other = FEET[1 - FEET.index(limb)]
+                    if level == _level(stance.surface(other)):
+                        continue
+                key = _surfaces(moved)
+                if key in paths:
+                    continue
+                path = list(paths[_surfaces(stance)])
+                _move(path, limb, rung(level))
+                paths[key] = path
+                following.append(moved)
+        frontier = following
+    raise PlanningError(f"descent from {start}: no stance of the {pattern.name!r} climb on "
+                        f"ladder {ladder.name!r} is within reach, a limb one rung down at a time")
+
+
+def _surfaces(stance: Stance) -> tuple[str | None, ...]:
+    return tuple(stance.surface(limb) for limb in LIMBS)
+
+
+def _reaches_down(ladder: LadderSpec, pattern: ClimbingPattern, stance: Stance,
+                  limb: str) -> bool:
+    """Whether ``limb``, just moved down, keeps to :func:`hand_above_foot_window`: a hand at
+    least its least above every foot, a foot at most its most below every hand."""
+    low, high = hand_above_foot_window(ladder, pattern)
+    others = FEET if limb in HANDS else HANDS
+    mine = _height(ladder, stance.surface(limb))
+    heights = [_height(ladder, stance.surface(o)) for o in others if stance.surface(o)]
+    if limb in HANDS:
+        return all(mine - h >= low for h in heights)
+    return all(h - mine <= high for h in heights)

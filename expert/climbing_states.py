@@ -848,9 +848,9 @@ def sole_clear_x(ladder: LadderSpec, surface: str) -> float:
 def foot_waypoints(ladder: LadderSpec, here: np.ndarray, source: str, target: PlannedContact
                    ) -> list[np.ndarray]:
     """A sole's path from ``here`` (its site, on ``source``) to above ``target``: lifted and
-    drawn back until its front clears the source rung, raised behind the target rung to
-    FOOT_LIFT_M above the target, then carried forward over the rung; until then its side
-    stays FOOT_SWING_CLEARANCE_M inside the stringers."""
+    drawn back until its front clears the source rung, raised (or lowered, climbing down)
+    behind the rungs to FOOT_LIFT_M above the target, then carried forward over the rung;
+    until then its side stays FOOT_SWING_CLEARANCE_M inside the stringers."""
     end = target.placement_world[:3, 3] + approach_offset(target.limb, target.placement_world)
     clear_x = min(here[0], sole_clear_x(ladder, source), sole_clear_x(ladder, target.surface))
     # Raised between the stringers with room to spare: the lifted leg swings outwards (on the
@@ -859,7 +859,10 @@ def foot_waypoints(ladder: LadderSpec, here: np.ndarray, source: str, target: Pl
     swing_y = max(ladder.clear_width / 2 - hrp2_spec.SOLE_HALF_WIDTH_M - FOOT_SWING_CLEARANCE_M,
                   0.0)
     lifted = np.array([clear_x, np.clip(here[1], -swing_y, swing_y), here[2] + FOOT_LIFT_M])
-    behind = np.array([clear_x, np.clip(end[1], -swing_y, swing_y), max(end[2], lifted[2])])
+    # Up or down to the approach's height behind the rungs, then forward: carried down on a
+    # slant, the descending foot's toe caught under the rung it had left (LadderDescend-v0,
+    # firm, seed 0: the left foot from rung 5, 30 mm under it, the right sole lifted off).
+    behind = np.array([clear_x, np.clip(end[1], -swing_y, swing_y), end[2]])
     return [here, lifted, behind, end]
 
 

@@ -147,13 +147,13 @@ class Controller:
 
         self._reset(observation, onto_contacts)
 
-    def _reset(self, observation: np.ndarray, translation_of_soles) -> None:
+    def sensed_posture(self, observation: np.ndarray) -> np.ndarray:
+        """(nq,) the model's configuration from the sensed joint angles, the waist's attitude
+        from the IMU (carried from the chest to the waist by the kinematics), the waist at the
+        origin. Leaves the model's frames at it."""
         sensed = self.parse(observation)
         q = pin.neutral(self.robot.model)
         q[self.robot.body_joint_q] = sensed["joint_position"][self.robot.servo_of_body_joint]
-        self.jaw_targets = sensed["joint_position"][self.robot.gripper_servos].copy()
-        self.jaw_commands = self.jaw_targets.copy()
-        # Attitude: the IMU's, carried from the chest to the waist by the kinematics.
         model, data = self.robot.model, self.robot.data
         pin.framesForwardKinematics(model, data, q)
         imu = data.oMf[self.robot.frame_id("imu")]
@@ -161,6 +161,14 @@ class Controller:
         world_imu = pin.Quaternion(w, x, y, z).normalized().toRotationMatrix()
         q[3:7] = pin.Quaternion(world_imu @ imu.rotation.T).coeffs()
         pin.framesForwardKinematics(model, data, q)
+        return q
+
+    def _reset(self, observation: np.ndarray, translation_of_soles) -> None:
+        q = self.sensed_posture(observation)
+        sensed = self.parse(observation)
+        self.jaw_targets = sensed["joint_position"][self.robot.gripper_servos].copy()
+        self.jaw_commands = self.jaw_targets.copy()
+        data = self.robot.data
         soles = [data.oMf[self.robot.frame_id(s)].translation.copy() for s in ("r_sole", "l_sole")]
         q[:3] += translation_of_soles(soles)
         self.q = q

@@ -147,6 +147,12 @@ class PlannerSettings:
             2026-12-17) both time out in the hand's unload, 25-33 N left on it; with the
             unload accepted at 45 N both fail in the hand's transfer, the body rolling onto
             the held hand's foot until that wrist's yaw servo switches off.
+        clamp_turn_rad: a new grasp on the ladder keeps its clamp's mouth within this [rad]
+            of facing the robot (horizontal; None: any turn the clamp allows); standing, the
+            grasps keep STANDING_CLAMP_TURN_RAD anyway. A descent's hands come down behind the
+            ladder: a clamp turned mouth-down takes its bar from below, its approach passing
+            under the bar it comes down to (LadderDescend-v0, firm, seed 0: a right grasp
+            turned 81 degrees, its clamp stuck under rung 8, 35 mm short).
     """
 
     weights: PostureWeights = field(default_factory=PostureWeights)
@@ -162,6 +168,7 @@ class PlannerSettings:
     joint_torque_fractions: dict[str, float] = field(default_factory=dict)
     max_total_iterations: int | None = None
     transition_force_weight: float | None = None
+    clamp_turn_rad: float | None = None
 
     def __post_init__(self) -> None:
         if self.max_iterations < 1 or self.global_max_iterations < 1:
@@ -177,6 +184,9 @@ class PlannerSettings:
         if self.transition_force_weight is not None and not self.transition_force_weight >= 0:
             raise PlanningError(f"transition_force_weight {self.transition_force_weight} must "
                                 "be >= 0 or None")
+        if self.clamp_turn_rad is not None and not 0.0 < self.clamp_turn_rad <= np.pi / 2:
+            raise PlanningError(f"clamp_turn_rad {self.clamp_turn_rad!r} must be None or in "
+                                "(0, pi/2] rad")
         if self.max_total_iterations is not None and self.max_total_iterations < 1:
             raise PlanningError(f"max_total_iterations {self.max_total_iterations} must be "
                                 ">= 1 or None")
@@ -343,7 +353,8 @@ class _Context:
                                  self.jaw_stop_rad, self.settings.weights, released=released,
                                  lateral_band_m=band,
                                  standing_hand_band=(self.strategy.standing_hand_band
-                                                     if banded else None))
+                                                     if banded else None),
+                                 clamp_turn_rad=self.settings.clamp_turn_rad)
         apply_settings(problem, self.settings)
         for index, (limb, target) in enumerate(zip(stance.contacts, problem.contacts)):
             if fixed and limb.limb in fixed:

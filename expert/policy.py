@@ -22,15 +22,19 @@ from typing import Any
 
 import numpy as np
 
+from expert.climbing_pattern import descending_sequence, resolve_pattern
+from expert.controller import Controller
+from expert.ladder_localization import LocatedStance, locate_on_ladder
 from expert.online_postures import OnlinePostures
 from expert.plan import Plan
 from expert.plan_execution import PlanExecution
-from expert.plan_process import plan_climb_in_fresh_process
-from expert.planner import InfeasibilityReport, PlannerSettings, plan_climb
+from expert.plan_process import plan_climb_in_fresh_process, plan_stances_in_fresh_process
+from expert.planner import InfeasibilityReport, PlannerSettings, plan_climb, plan_stances
 from expert.robot_model import RobotModel
 from ladder_env.files import write_atomically
 from models.errors import ControllerError, PlanInfeasibleError, PlanningBudgetError, PlanningError
 from models.ladder_spec import LadderSpec
+from models.stance_geometry import descend_start_foot_rung
 
 ALLOWED_DIRECTIONS = ("up", "down")
 EXPERT_PLANNING_BUDGET = 5000  # SQP iterations per plan
@@ -47,6 +51,10 @@ STANDING_COM_CENTERING = 1000.0  # per m^2 (the planner's default: 100)
 # back between consecutive postures and turned it 1.36 rad as the right hand first left the
 # ladder; following such turns drove wrist servos to their limits.
 HELD_TURN_WEIGHT = 10.0
+# Climbing down, a new grasp's clamp faces the robot within this [rad] of horizontal
+# (PlannerSettings.clamp_turn_rad; the grasps from the floor keep as much): the hand comes
+# down behind the ladder and takes its bar from behind, not from below it.
+DESCENT_CLAMP_TURN_RAD = 0.8
 
 
 def _climbing_planner() -> PlannerSettings:
@@ -139,10 +147,15 @@ class PlanCache:
 
     @staticmethod
     def key(ladder: LadderSpec, jaw_stop_rad: float, target_rung: int,
-            config: ExpertConfig) -> str:
+            config: ExpertConfig, start: LocatedStance | None = None) -> str:
+        """The plan's key; ``start``: where a plan that starts on the ladder (the descent)
+        starts, its stance and posture (to 1e-6 m and rad) part of the key."""
         description = dict(ladder=ladder.to_dict(), jaw_stop_rad=float(jaw_stop_rad),
                            target_rung=int(target_rung),
                            config=dataclasses.asdict(config), revision=PLAN_REVISION)
+        if start is not None:
+            description["start"] = dict(stance=start.stance.to_list(),
+                                        q=np.round(start.q, 6).tolist())
         text = json.dumps(description, sort_keys=True, default=str)
         return hashlib.sha256(text.encode()).hexdigest()[:24]
 
@@ -228,40 +241,60 @@ class ExpertPolicy:
         self._robot = RobotModel.load()
 
     # -- planning -----------------------------------------------------------------------------
-    def plan_for(self, ladder: LadderSpec) -> Plan:
-        """The plan of this environment's task on ``ladder`` (from the cache if planned)."""
+    def plan_for(self, ladder: LadderSpec, start: LocatedStance | None = None) -> Plan:
+        """The plan of this environment's task on ``ladder`` (from the cache if planned); a
+        descent's from ``start`` (:meth:`locate_start`), where the robot is on the ladder."""
         target = self.task.target_level(ladder)
-        key = PlanCache.key(ladder, self.jaw_stop_rad, target, self.config)
+        key = PlanCache.key(ladder, self.jaw_stop_rad, target, self.config, start)
         plan = self.plan_cache.get(key)  # raises a failure planned before
         if plan is None:
             try:
-                plan = self._plan(ladder, target)
+                plan = self._plan(ladder, target, start)
             except (PlanInfeasibleError, PlanningBudgetError) as error:
                 self.plan_cache.put_failure(key, error)
                 raise
             self.plan_cache.put(key, plan)
         return plan
 
-    def _plan(self, ladder: LadderSpec, target_level: int) -> Plan:
-        kwargs = self.planning_request(ladder, target_level)
+    def locate_start(self, ladder: LadderSpec, observation: np.ndarray) -> LocatedStance:
+        """Where the robot starts a descent: the stance it holds, found from its sensed
+        posture on the known ladder (:func:`expert.ladder_localization.locate_on_ladder`), its
+        lower foot on the task's start rung."""
+        q_sensed = Controller().sensed_posture(observation)
+        return locate_on_ladder(self._robot, ladder, q_sensed, self.jaw_stop_rad,
+                                descend_start_foot_rung(ladder))
+
+    def _plan(self, ladder: LadderSpec, target_level: int,
+              start: LocatedStance | None = None) -> Plan:
+        kwargs = self.planning_request(ladder, target_level, start)
+        if "stances" in kwargs:
+            if self.config.plan_in_fresh_process:
+                return plan_stances_in_fresh_process(ladder=ladder, **kwargs)
+            return plan_stances(ladder, **kwargs)
         if self.config.plan_in_fresh_process:
             return plan_climb_in_fresh_process(ladder=ladder, **kwargs)
         return plan_climb(ladder, **kwargs)
 
-    def planning_request(self, ladder: LadderSpec, target_level: int | None = None) -> dict:
+    def planning_request(self, ladder: LadderSpec, target_level: int | None = None,
+                         start: LocatedStance | None = None) -> dict:
         """The keyword arguments, but the ladder, of :func:`expert.planner.plan_climb` with
         which the expert plans this environment's task on ``ladder`` (to ``target_level``,
-        by default the task's). Raises PlanningError for a task it cannot plan."""
+        by default the task's), or for a descent from ``start`` those of
+        :func:`expert.planner.plan_stances` (:func:`expert.climbing_pattern.
+        descending_sequence`: to the nearest stance of the climb, then the climb reversed).
+        Raises PlanningError for a task it cannot plan."""
         config = self.config
         if target_level is None:
             target_level = self.task.target_level(ladder)
         if config.direction == "down":
-            # LadderDescend-v0 starts with the feet staggered on two rungs, a stance the climbing
-            # patterns' sequences never pass through: the reverse of a climb starts elsewhere.
-            raise PlanningError(
-                "the expert cannot plan LadderDescend-v0 yet: its start stance (feet staggered "
-                "on two rungs) is on no climbing pattern's sequence, so the reverse plan of a "
-                "climb does not start where the robot is")
+            if start is None:
+                raise PlanningError("a descent is planned from where the robot is on the "
+                                    "ladder: pass start (ExpertPolicy.locate_start)")
+            pattern = resolve_pattern(ladder, config.pattern)
+            stances = descending_sequence(ladder, start.stance, pattern)
+            settings = replace(config.planner, clamp_turn_rad=DESCENT_CLAMP_TURN_RAD)
+            return {"stances": stances, "jaw_stop_rad": self.jaw_stop_rad, "direction": "down",
+                    "pattern": pattern, "settings": settings, "q_start": start.q}
         to_landing = config.to_landing and ladder.landing
         if target_level > ladder.n_rungs and not to_landing:
             raise PlanningError(f"the task's target level {target_level} is the landing; "
@@ -278,7 +311,10 @@ class ExpertPolicy:
     def reset(self, observation: np.ndarray, info: dict) -> None:
         """Plans for the episode's ladder and starts the plan's execution from its first
         stance (where every environment of the suite starts)."""
-        self.plan = self.plan_for(info["ladder"])
+        ladder = info["ladder"]
+        start = (self.locate_start(ladder, observation) if self.config.direction == "down"
+                 else None)
+        self.plan = self.plan_for(ladder, start)
         online = (OnlinePostures(self.plan.ladder, self.jaw_stop_rad, self.config.planner,
                                  self._robot) if self.config.replan_online else None)
         self.execution = PlanExecution(self.plan, 0, len(self.plan.stances) - 1, observation,

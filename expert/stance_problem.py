@@ -110,14 +110,15 @@ def nominal_lateral_position(ladder: LadderSpec, limb: LimbContact) -> float:
 def contact_target(ladder: LadderSpec, limb: LimbContact, jaw_stop_rad: float,
                    lateral_band_m: float | None = None,
                    hand_band: tuple[float, float] | None = None,
-                   standing: bool = False) -> ContactTarget:
+                   standing: bool = False,
+                   clamp_turn_rad: float | None = None) -> ContactTarget:
     """The contact target of ``limb`` on ``ladder`` (see the module's docstring). With
     ``lateral_band_m``, a sole on a rung may slide only that far [m] either side of its
     :func:`nominal_lateral_position` (the planner's one-by-one mode: a contact placed at the
     side of its range would leave the next stances no room). With ``hand_band`` (|y|, band)
     [m], a clamp on a rung stays within band of |y| from the ladder's centre line. ``standing``
     (no foot on a rung yet): a clamp's mouth faces the ladder within STANDING_CLAMP_TURN_RAD
-    of horizontal.
+    of horizontal; on the ladder, within ``clamp_turn_rad`` of it (None: any turn).
 
     Raises:
         PlanningError: for a surface the ladder lacks, or a contact the robot cannot make
@@ -188,6 +189,8 @@ def contact_target(ladder: LadderSpec, limb: LimbContact, jaw_stop_rad: float,
     # Grasped from the floor, a clamp's mouth faces the ladder within STANDING_CLAMP_TURN_RAD
     # of horizontal: the standing robot reaches the rung from behind it, not from below.
     turn = (-STANDING_CLAMP_TURN_RAD, STANDING_CLAMP_TURN_RAD) if standing else None
+    if turn is None and clamp_turn_rad is not None:
+        turn = (-clamp_turn_rad, clamp_turn_rad)
     return ContactTarget(clamp_on_bar(name, side, friction), "cylindrical",
                          pin.SE3(BAR_ROTATION, ladder.rung_center(rung)),
                          slide_range=(low, high), point_in_frame=[0.0, 0.0, -rest],
@@ -256,17 +259,19 @@ def stance_problem(robot: RobotModel, collision: CollisionGeometry, ladder: Ladd
                    stance: Stance, jaw_stop_rad: float, weights: PostureWeights | None = None,
                    q_ref: np.ndarray | None = None, released: LimbContact | None = None,
                    lateral_band_m: float | None = None,
-                   standing_hand_band: tuple[float, float] | None = None) -> PostureProblem:
+                   standing_hand_band: tuple[float, float] | None = None,
+                   clamp_turn_rad: float | None = None) -> PostureProblem:
     """The posture problem of ``stance`` on ``ladder``: its contact targets, clearances against
     ``collision`` (made for ``ladder``, jaws at ``jaw_stop_rad``; none for the contact just
     ``released`` against its surface) and the reference posture; ``lateral_band_m`` as in
     :func:`contact_target`; ``standing_hand_band`` is its ``hand_band`` while no foot is on a
-    rung (the mount)."""
+    rung (the mount); ``clamp_turn_rad`` as in :func:`contact_target`."""
     if not stance.contacts:
         raise PlanningError("a stance needs at least one contact")
     standing = not any(rung_index(c.surface) is not None for c in stance.contacts if c.is_foot)
     hand_band = standing_hand_band if standing else None
-    targets = [contact_target(ladder, limb, jaw_stop_rad, lateral_band_m, hand_band, standing)
+    targets = [contact_target(ladder, limb, jaw_stop_rad, lateral_band_m, hand_band, standing,
+                              clamp_turn_rad)
                for limb in stance.contacts]
     reference = reference_posture(robot, ladder, stance) if q_ref is None else q_ref
     # Standing on both soles, the CoM is drawn over them (PostureWeights.com_centering).

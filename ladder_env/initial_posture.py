@@ -20,6 +20,7 @@ from models.stance_geometry import (
     HAND_ON_RUNG_ROTATION,
     LadderStance,
     clamp_on_rung_position,
+    descend_start_foot_rung,
     foot_half_spacing,
     sole_on_rung_position,
 )
@@ -40,12 +41,13 @@ class PostureNotFoundError(LadderClimbError):
     """Inverse kinematics found no posture reaching the requested contacts."""
 
 
-def descend_stance_candidates(ladder: LadderSpec, lowest_foot_rung: int = 4
-                              ) -> list[LadderStance]:
+def descend_stance_candidates(ladder: LadderSpec) -> list[LadderStance]:
     """Stances to start a descent from, best first: feet staggered on two rungs from
-    ``lowest_foot_rung``, hands on the highest rung at most HAND_REACH_ABOVE_FOOT_M above the lower foot (or one
-    rung lower or higher), then both feet on one rung."""
-    lowest = min(lowest_foot_rung, ladder.n_rungs - 3)
+    :func:`models.stance_geometry.descend_start_foot_rung` (the task's known start, which a
+    controller needs: from its contacts alone a robot on a ladder of even rungs cannot tell
+    one rung from the next), hands on the highest rung at most HAND_REACH_ABOVE_FOOT_M above
+    the lower foot (or one rung lower or higher), then both feet on one rung."""
+    lowest = descend_start_foot_rung(ladder)
     if lowest < 1:
         raise PostureNotFoundError(f"a ladder of {ladder.n_rungs} rungs is too short to start on")
     heights = ladder.rung_heights

@@ -64,6 +64,16 @@ def climbing_foot_half_spacing(ladder: LadderSpec) -> float:
                ladder.clear_width / 2 - SOLE_INSET_FROM_STRINGER_M)
 
 
+DESCEND_START_FOOT_RUNG = 4  # LadderDescend-v0 starts with its lower foot on this rung
+
+
+def descend_start_foot_rung(ladder: LadderSpec) -> int:
+    """The rung (1-based) of the lower foot where ``LadderDescend-v0`` starts: rung
+    DESCEND_START_FOOT_RUNG, or lower on a ladder too short to leave room above it for the
+    other foot and the hands (0 or less: too short to start on)."""
+    return min(DESCEND_START_FOOT_RUNG, ladder.n_rungs - 3)
+
+
 def sole_on_rung_position(ladder: LadderSpec, rung: int, y: float) -> np.ndarray:
     """(3,) world position [m] of a sole's site standing flat on ``rung`` at lateral ``y``."""
     centre = ladder.rung_center(rung)

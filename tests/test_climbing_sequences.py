@@ -8,6 +8,7 @@ from expert.climbing_pattern import (
     ClimbingPattern,
     climbing_sequence,
     default_pattern,
+    descending_sequence,
     grasp_rung_candidates,
     hand_above_foot_window,
     reverse_sequence,
@@ -125,6 +126,47 @@ def test_reverse_sequence_descends():
     assert down[0] == stances[-1] and down[-1] == stances[0]
     for before, after in zip(down, down[1:]):
         before.change_to(after)
+
+
+@pytest.mark.parametrize("name", ["iso14122", "hrp2_2014", "narrow", "iso14122_low"])
+def test_a_descent_from_feet_staggered_reaches_the_floor_one_rung_at_a_time(name):
+    """LadderDescend-v0 starts with the feet on two rungs, a stance the one_rung climb never
+    takes: the descent goes from there to a stance of the climb, every limb one rung down a
+    move, then down the climb's stances to standing on the floor."""
+    ladder = LADDERS[name]
+    start = Stance.of(right_foot="rung_4", left_foot="rung_5", right_hand="rung_8",
+                      left_hand="rung_8")
+    stances = descending_sequence(ladder, start)
+    assert stances[0] == start
+    assert stances[-1] == Stance.of(right_foot="floor", left_foot="floor")
+    def surfaces(stance):
+        return tuple(stance.surface(limb) for limb in (*FEET, *HANDS))
+
+    left_from = {}
+    for before, after in zip(stances, stances[1:]):
+        change = before.change_to(after)  # one contact change apart
+        limb = change.contact.limb
+        if change.kind == "remove":
+            left_from[limb] = rung_index(change.contact.surface)
+        elif change.contact.surface != "floor":
+            assert rung_index(change.contact.surface) < left_from[limb]  # always down
+    climb = [surfaces(stance) for stance in climbing_sequence(ladder, target_rung=5)]
+    down = [surfaces(stance) for stance in stances]
+    # From its third stance on at the latest (the upper foot down beside the other, or the
+    # feet staggered as the climb staggers them), the descent is the climb reversed.
+    assert any(down[k:] == climb[:len(down) - k][::-1] for k in range(3))
+    share = default_pattern(ladder).name == "one_rung"
+    for stance in stances:
+        feet = [stance.surface(f) for f in FEET]
+        if not share and None not in feet and "floor" not in feet:
+            assert feet[0] != feet[1]  # a narrow ladder's feet never share a rung
+
+
+def test_a_descent_from_off_the_rungs_is_refused():
+    with pytest.raises(PlanningError, match="right_foot on 'floor'"):
+        descending_sequence(LADDERS["iso14122"], Stance.of(right_foot="floor", left_foot="rung_1",
+                                                           right_hand="rung_5",
+                                                           left_hand="rung_5"))
 
 
 def test_user_sequence_and_its_errors():
