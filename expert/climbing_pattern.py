@@ -25,6 +25,7 @@ a foot only as far as the least of it below every hand.
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -325,14 +326,16 @@ def descending_sequence(ladder: LadderSpec, start: Stance,
                         hand_above_foot_m: tuple[float, float] | None = DESCENT_HAND_ABOVE_FOOT_M
                         ) -> list[Stance]:
     """The stances of climbing down ``ladder`` from ``start`` (all four limbs on rungs) to the
-    floor: the fewest moves, each taking one limb one rung down, to a stance of the climb
+    floor: the fewest moves, each taking one limb one rung down or up, to a stance of the climb
     (:func:`climbing_sequence` with ``pattern`` and ``grasp_rung``, until both feet are as
     high as the start's higher foot), then the climb's stances from there back to the floor.
 
-    The moves keep the climb's rules mirrored: no two feet on one rung of a ladder too narrow
-    for two soles; a hand goes down only as far as the least of
+    The moves keep the climb's rules, mirrored going down: no two feet on one rung of a ladder
+    too narrow for two soles; a hand goes down only as far as the least of
     :func:`hand_above_foot_window` above every foot, a foot only as far as the most below
-    every hand.
+    every hand. A move up may be the first: LadderDescend-v0 starts with the hands 1.31 m
+    above the lower foot (iso14122), and a hand leaving from there hangs the body from the
+    other one (see DESCENT_HAND_ABOVE_FOOT_M); that foot first steps up beside the other.
 
     Raises:
         PlanningError: a start with a limb off the ladder's rungs, or none of the climb's
@@ -352,7 +355,7 @@ def descending_sequence(ladder: LadderSpec, start: Stance,
     climb = climbing_sequence(ladder, pattern, target_rung=top_foot, grasp_rung=grasp_rung)
     on_climb = {_surfaces(stance): index for index, stance in enumerate(climb)}
     share = _feet_share_rungs(ladder)
-    # Breadth first over one-rung-down moves: the first climb stance found is the nearest.
+    # Breadth first over one-rung moves: the first climb stances found are the nearest.
     paths: dict[tuple, list[Stance]] = {_surfaces(start): [start]}
     frontier = [start]
     while frontier:
@@ -363,13 +366,14 @@ def descending_sequence(ladder: LadderSpec, start: Stance,
             return paths[_surfaces(best)] + reverse_sequence(climb[:index])
         following = []
         for stance in frontier:
-            for limb in LIMBS:
-                level = _level(stance.surface(limb)) - 1
-                if level < 1:
+            for limb, step in itertools.product(LIMBS, (-1, 1)):
+                level = _level(stance.surface(limb)) + step
+                if not 1 <= level <= ladder.n_rungs:
                     continue
                 moved = Stance(tuple(c for c in stance.contacts if c.limb != limb)
                                + (LimbContact(limb, rung(level)),))
-                if not _reaches_down(ladder, pattern, moved, limb):
+                keeps_window = _reaches_down if step < 0 else _reaches
+                if not keeps_window(ladder, pattern, moved, limb):
                     continue
                 if limb in FEET and not share:
                     other = FEET[1 - FEET.index(limb)]
@@ -384,7 +388,7 @@ def descending_sequence(ladder: LadderSpec, start: Stance,
                 following.append(moved)
         frontier = following
     raise PlanningError(f"descent from {start}: no stance of the {pattern.name!r} climb on "
-                        f"ladder {ladder.name!r} is within reach, a limb one rung down at a time")
+                        f"ladder {ladder.name!r} is within reach, a limb one rung at a time")
 
 
 def _surfaces(stance: Stance) -> tuple[str | None, ...]:

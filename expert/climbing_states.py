@@ -789,6 +789,11 @@ class OpenClamp(TimedState):
 FOOT_LIFT_M = 0.04  # a sole leaves its surface, and crosses over a rung, this high above it
 FOOT_CLEARANCE_M = 0.03  # a sole's front passes this far behind a rung's back face
 FOOT_SWING_CLEARANCE_M = 0.035  # a rising sole's side stays this far inside a stringer [m]
+# A sole going down goes on within this [m] of drawn back: its toe then 8 mm behind the rung
+# (FOOT_CLEARANCE_M less this). Crouched over its rung, the hip's pitch at its limit, the left
+# sole got within 20-22 mm (LadderDescend-v0, firm, seed 0).
+FOOT_GATE_TOLERANCE_M = 0.022
+FOOT_DESCENT_LIFT_M = 0.015  # a sole going down leaves its rung this high before drawn back
 # A sole whose transfer stops short of its place over a rung lands that far behind it along its
 # length, up to this [m]: the planned rung lies RUNG_AHEAD_OF_ANKLE_M (30 mm) ahead of the sole
 # site, 105 mm behind its toe; 35 mm further forward it is still 70 mm inside the toe. (On
@@ -858,7 +863,11 @@ def foot_waypoints(ladder: LadderSpec, here: np.ndarray, source: str, target: Pl
     # 10 mm away in its stance on the rung, and stuck there below rung 2).
     swing_y = max(ladder.clear_width / 2 - hrp2_spec.SOLE_HALF_WIDTH_M - FOOT_SWING_CLEARANCE_M,
                   0.0)
-    lifted = np.array([clear_x, np.clip(here[1], -swing_y, swing_y), here[2] + FOOT_LIFT_M])
+    # Going down, a sole is lifted only off its rung: crouched over it, the hands 0.79 m above
+    # the soles, the hip's pitch reached its limit before the sole was drawn back behind it
+    # (LadderDescend-v0, firm, seed 0, -2.16 rad of -2.18).
+    lift = FOOT_LIFT_M if end[2] >= here[2] else FOOT_DESCENT_LIFT_M
+    lifted = np.array([clear_x, np.clip(here[1], -swing_y, swing_y), here[2] + lift])
     # Up or down to the approach's height behind the rungs, then forward: carried down on a
     # slant, the descending foot's toe caught under the rung it had left (LadderDescend-v0,
     # firm, seed 0: the left foot from rung 5, 30 mm under it, the right sole lifted off).
@@ -1024,6 +1033,13 @@ class Transfer(TimedState):
         self.orientation = orientation
         self.loss_watch = GraspLossWatch()
         self.lost_limb = ""
+        # A sole going down waits, drawn back, until the real one is behind its source rung:
+        # lowered on time, 40 mm short of it, the left sole's toe caught on rung 5
+        # (LadderDescend-v0, firm, seed 0).
+        self.gate_x = None
+        if self.limb.endswith("foot") and self.waypoints[-1][2] < self.waypoints[0][2]:
+            self.gate_x = float(self.waypoints[1][0]) + FOOT_GATE_TOLERANCE_M
+        self.held_s = 0.0
 
     def run(self, context: ClimbContext, sensed: dict) -> bool:
         self.tick(context)
@@ -1037,10 +1053,21 @@ class Transfer(TimedState):
             return True
         self.body.run(context, sensed)
         segments = len(self.waypoints) - 1
-        progress = min(self.elapsed_s / self.segment_s, segments)
+        frame = self.target.frame
+        progress = min((self.elapsed_s - self.held_s) / self.segment_s, segments)
+        if self.gate_x is not None and progress > 1.0:
+            if context.sensed_frame_position(frame, sensed)[0] <= self.gate_x:
+                self.gate_x = None  # behind its rung: down it goes
+            else:
+                self.held_s += context.controller.dt
+                progress = 1.0
+                if self.held_s >= self.timeout_s:
+                    ahead = context.sensed_frame_position(frame, sensed)[0] - self.gate_x
+                    self._output = (f"transfer_blocked: {self.limb} {ahead * 1e3:.0f} mm short "
+                                    "of behind its rung")
+                    return True
         k = min(int(progress), segments - 1)
         a = smoothstep(progress - k)
-        frame = self.target.frame
         self.position.set_target(context.model_target(
             self.limb, frame, self.waypoints[k] + a * (self.waypoints[k + 1] - self.waypoints[k]),
             sensed))
@@ -1054,7 +1081,7 @@ class Transfer(TimedState):
                 error = float(np.linalg.norm(miss[[0, 2]]))  # the rung lies along y
             if error <= self.reach:
                 return True
-            if self.elapsed_s >= self.segment_s * segments + self.timeout_s:
+            if self.elapsed_s - self.held_s >= self.segment_s * segments + self.timeout_s:
                 if self._lands_short(context, here):
                     return True  # the approach goes down from there (sole_length_shortfall)
                 self._output = f"transfer_blocked: {self.limb} {error * 1e3:.0f} mm short"

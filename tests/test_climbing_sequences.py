@@ -3,8 +3,11 @@ sequences from climbing patterns, user sequences, the reverse plan, and their ru
 
 import pytest
 
+from dataclasses import replace
+
 from expert.climbing_pattern import (
     CLIMBING_PATTERNS,
+    DESCENT_HAND_ABOVE_FOOT_M,
     ClimbingPattern,
     climbing_sequence,
     default_pattern,
@@ -131,8 +134,10 @@ def test_reverse_sequence_descends():
 @pytest.mark.parametrize("name", ["iso14122", "hrp2_2014", "narrow", "iso14122_low"])
 def test_a_descent_from_feet_staggered_reaches_the_floor_one_rung_at_a_time(name):
     """LadderDescend-v0 starts with the feet on two rungs, a stance the one_rung climb never
-    takes: the descent goes from there to a stance of the climb, every limb one rung down a
-    move, then down the climb's stances to standing on the floor."""
+    takes: the descent goes from there to a stance of the climb, a limb one rung a move (the
+    lower foot up beside the other first, so that no hand leaves 1.31 m above the feet), then
+    down the climb's stances to standing on the floor; its hands never more than
+    DESCENT_HAND_ABOVE_FOOT_M's most above the feet once it has joined the climb."""
     ladder = LADDERS[name]
     start = Stance.of(right_foot="rung_4", left_foot="rung_5", right_hand="rung_8",
                       left_hand="rung_8")
@@ -143,18 +148,27 @@ def test_a_descent_from_feet_staggered_reaches_the_floor_one_rung_at_a_time(name
         return tuple(stance.surface(limb) for limb in (*FEET, *HANDS))
 
     left_from = {}
-    for before, after in zip(stances, stances[1:]):
+    for index, (before, after) in enumerate(zip(stances, stances[1:])):
         change = before.change_to(after)  # one contact change apart
         limb = change.contact.limb
         if change.kind == "remove":
             left_from[limb] = rung_index(change.contact.surface)
-        elif change.contact.surface != "floor":
-            assert rung_index(change.contact.surface) < left_from[limb]  # always down
-    climb = [surfaces(stance) for stance in climbing_sequence(ladder, target_rung=5)]
+        elif change.contact.surface != "floor" and index > 1:
+            assert rung_index(change.contact.surface) < left_from[limb]  # down, but the first
+    pattern = replace(default_pattern(ladder), hand_above_foot_m=DESCENT_HAND_ABOVE_FOOT_M)
+    climb = [surfaces(stance) for stance in climbing_sequence(ladder, pattern, target_rung=5)]
     down = [surfaces(stance) for stance in stances]
-    # From its third stance on at the latest (the upper foot down beside the other, or the
-    # feet staggered as the climb staggers them), the descent is the climb reversed.
-    assert any(down[k:] == climb[:len(down) - k][::-1] for k in range(3))
+    # After two moves at most (the lower foot up beside the other; on the narrow ladder both
+    # feet one rung down, staggered as its climb staggers them), the climb reversed.
+    assert any(down[k:] == climb[:len(down) - k][::-1] for k in range(5))
+    low, high = hand_above_foot_window(ladder, pattern)
+    for stance in stances[3:]:
+        hands = [ladder.rung_center(rung_index(stance.surface(h)))[2] for h in HANDS
+                 if rung_index(stance.surface(h) or "")]
+        feet = [ladder.rung_center(rung_index(stance.surface(f)))[2] for f in FEET
+                if rung_index(stance.surface(f) or "")]
+        if hands and feet:
+            assert max(hands) - min(feet) <= high + 1e-9
     share = default_pattern(ladder).name == "one_rung"
     for stance in stances:
         feet = [stance.surface(f) for f in FEET]
