@@ -13,7 +13,8 @@ from expert.policy import ExpertPolicy
 from expert.robot_model import RobotModel
 from expert.stances import Stance
 
-# The first six contact changes take 48 s of the 60 s here (at 0bbc1d3 on the 2-core machine).
+# The first four moves (eight contact changes) end at 48.2 s simulated; the rest of the 60 s lets
+# a later move fail without failing these tests.
 DESCENT_STEPS = 12_000
 
 
