@@ -125,6 +125,9 @@ def locate_on_ladder(robot: RobotModel, ladder: LadderSpec, q_sensed: np.ndarray
             f"its {worst} is {misfit[worst] * 1e3:.0f} mm from its rung (at most "
             f"{MAX_MISFIT_M * 1e3:.0f} mm)")
     q = np.array(q_sensed, dtype=float)
+    # Pressed on its stop, a sensed joint reads past it by a few 1e-4 rad (MuJoCo's soft
+    # limits); a plan starting there fails its own checker.
+    q[7:] = np.clip(q[7:], model.lowerPositionLimit[7:], model.upperPositionLimit[7:])
     q[0] += translation[best, 0, 0]
     q[2] += translation[best, 0, 1]
     q[1] -= points[:, 1].mean()  # centred on the ladder's mid-plane

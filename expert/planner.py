@@ -231,6 +231,31 @@ class InfeasibilityReport:
                 f"{self.status}")
 
 
+ON_SURFACE_TOLERANCE = 1e-9  # [m] and [rad]: a start placement this near its plane stays as is
+
+
+def onto_surface(target: ContactTarget, frame_placement: pin.SE3) -> pin.SE3:
+    """``frame_placement`` (world) of a planar ``target``'s frame moved onto its plane: level
+    on it, within its rectangle and yaw range, the nearest such placement (a sensed start
+    posture's sole lies a few mm off its step: on tasks-v0's descents 5-8 mm, and held there
+    the plan failed its own checker). Other targets' placements are returned as they are (a
+    contact on a bar is held by its place along it only, :func:`held_target`)."""
+    if target.model != "planar":
+        return frame_placement
+    local = target.placement.actInv(frame_placement)
+    t_min, t_max, b_min, b_max = target.rectangle
+    t = float(np.clip(local.translation[0], t_min, t_max))
+    b = float(np.clip(local.translation[1], b_min, b_max))
+    yaw = float(np.arctan2(local.rotation[1, 0], local.rotation[0, 0]))
+    if target.yaw_range is not None:
+        yaw = float(np.clip(yaw, *target.yaw_range))
+    level = pin.SE3(pin.utils.rpyToMatrix(0.0, 0.0, yaw), np.array([t, b, 0.0]))
+    if (np.max(np.abs(level.translation - local.translation)) <= ON_SURFACE_TOLERANCE
+            and np.max(np.abs(level.rotation - local.rotation)) <= ON_SURFACE_TOLERANCE):
+        return frame_placement
+    return target.placement * level
+
+
 def held_target(target: ContactTarget, frame_placement: pin.SE3, turn_weight: float = 0.0
                 ) -> ContactTarget:
     """``target`` held where a stance before put its frame (``frame_placement``, world): a
@@ -447,6 +472,8 @@ def _solve_sequential(ctx: _Context, stances: list[Stance], q_start: np.ndarray 
             inits.append(q_start)
             problem = ctx.problem(stance)  # its contacts where the robot stands now:
             fixed = _frame_placements(ctx.robot, q_start, problem, stance)
+            for limb, target in zip(stance.contacts, problem.contacts):
+                fixed[limb.limb] = onto_surface(target, fixed[limb.limb])
             ctx.start_placements = dict(fixed)
         problem = ctx.problem(stance, fixed, released)
         inits.append(problem.q_ref)

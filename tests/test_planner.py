@@ -14,10 +14,11 @@ from expert.climbing_pattern import climbing_sequence, grasp_rung_candidates, us
 from expert.plan import Plan
 from expert.plan_checker import check_plan
 from expert.plan_process import plan_climb_in_fresh_process
-from expert.planner import PlannerSettings, Strategy, plan_climb, plan_stances
+from expert.planner import PlannerSettings, Strategy, onto_surface, plan_climb, plan_stances
 from expert.policy import expert_config
 from expert.robot_model import RobotModel
-from expert.stances import Stance, rung_index
+from expert.stance_problem import contact_target
+from expert.stances import LimbContact, Stance, rung_index
 from models.errors import (
     InvalidLadderSpecError,
     PlanInfeasibleError,
@@ -429,3 +430,39 @@ def test_a_posture_found_before_its_stance_is_its_guess(robot):
                       q_start=robot.half_sitting(), robot=robot)
     assert plan.stances[2].stance.surface("left_hand") == "rung_4"
     assert check_plan(plan, robot).passed
+
+
+def test_a_start_placement_off_its_step_is_moved_onto_it():
+    """A sensed start posture's sole lies a few mm off its step (tasks-v0's descents: 5-8 mm)
+    and turned on it: the plan starts from the nearest placement level on the step, within
+    its rectangle and yaw range; a bar's contact is held by its place along the bar alone, and
+    a placement already on its plane is kept bit for bit."""
+    ladder = ladder_preset("iso14122").replace(rung_profile="square")
+    target = contact_target(ladder, LimbContact("right_foot", "rung_3"), 0.04)
+    assert target.model == "planar" and target.yaw_range == (0.0, 0.0)
+    on_step = target.placement * pin.SE3(np.eye(3), np.array([0.0, -0.15, 0.0]))
+    off = on_step * pin.SE3(pin.utils.rpyToMatrix(0.02, -0.03, 0.1), np.array([0.04, 0.0, 0.006]))
+    moved = onto_surface(target, off)
+    local = target.placement.actInv(moved)
+    t_min, t_max, b_min, b_max = target.rectangle
+    assert local.translation[2] == pytest.approx(0.0, abs=1e-12)  # on the step
+    assert t_min - 1e-12 <= local.translation[0] <= t_max + 1e-12  # within its depth
+    assert np.allclose(local.rotation, np.eye(3), atol=1e-12)  # level and square to the rung
+    assert onto_surface(target, on_step) is on_step
+    bar = contact_target(ladder_preset("iso14122"), LimbContact("right_hand", "rung_6"), 0.04)
+    assert onto_surface(bar, off) is off
+
+
+def test_a_clamp_turn_bound_applies_to_new_grasps_on_the_ladder():
+    """PlannerSettings.clamp_turn_rad bounds a new grasp's turn on the ladder (the descent's
+    hands take their bars from behind); standing, the grasp keeps its own bound; bad values
+    are refused."""
+    ladder = ladder_preset("iso14122")
+    hand = LimbContact("right_hand", "rung_6")
+    assert contact_target(ladder, hand, 0.04).turn_range is None
+    assert contact_target(ladder, hand, 0.04, clamp_turn_rad=0.8).turn_range == (-0.8, 0.8)
+    standing = contact_target(ladder, hand, 0.04, standing=True, clamp_turn_rad=0.3)
+    assert standing.turn_range != (-0.3, 0.3)
+    for bad in (0.0, -0.1, 2.0, float("nan")):
+        with pytest.raises(PlanningError, match="clamp_turn_rad"):
+            PlannerSettings(clamp_turn_rad=bad)
