@@ -231,7 +231,9 @@ class InfeasibilityReport:
                 f"{self.status}")
 
 
-ON_SURFACE_TOLERANCE = 1e-9  # [m] and [rad]: a start placement this near its plane stays as is
+# [m] and [rad]: a start placement this near its plane stays as is. Half-sitting's soles are
+# 2e-7 m above the floor: the climbs' plans, which start there, are unchanged.
+ON_SURFACE_TOLERANCE = 1e-6
 
 
 def onto_surface(target: ContactTarget, frame_placement: pin.SE3) -> pin.SE3:
