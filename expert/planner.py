@@ -237,21 +237,18 @@ ON_SURFACE_TOLERANCE = 1e-6
 
 
 def onto_surface(target: ContactTarget, frame_placement: pin.SE3) -> pin.SE3:
-    """``frame_placement`` (world) of a planar ``target``'s frame moved onto its plane: level
-    on it, within its rectangle and yaw range, the nearest such placement (a sensed start
-    posture's sole lies a few mm off its step: on tasks-v0's descents 5-8 mm, and held there
-    the plan failed its own checker). Other targets' placements are returned as they are (a
-    contact on a bar is held by its place along it only, :func:`held_target`)."""
+    """``frame_placement`` (world) of a planar ``target``'s frame put level on its plane,
+    where it is on it (its place and heading in the plane kept: a robot's soles stay where it
+    stands, not moved into the target's region). A sensed start posture's sole lies a few mm
+    off its step (on tasks-v0's descents 5-8 mm), and held there the plan failed its own
+    checker. Other targets' placements are returned as they are (a contact on a bar is held by
+    its place along it only, :func:`held_target`)."""
     if target.model != "planar":
         return frame_placement
     local = target.placement.actInv(frame_placement)
-    t_min, t_max, b_min, b_max = target.rectangle
-    t = float(np.clip(local.translation[0], t_min, t_max))
-    b = float(np.clip(local.translation[1], b_min, b_max))
     yaw = float(np.arctan2(local.rotation[1, 0], local.rotation[0, 0]))
-    if target.yaw_range is not None:
-        yaw = float(np.clip(yaw, *target.yaw_range))
-    level = pin.SE3(pin.utils.rpyToMatrix(0.0, 0.0, yaw), np.array([t, b, 0.0]))
+    level = pin.SE3(pin.utils.rpyToMatrix(0.0, 0.0, yaw),
+                    np.array([local.translation[0], local.translation[1], 0.0]))
     if (np.max(np.abs(level.translation - local.translation)) <= ON_SURFACE_TOLERANCE
             and np.max(np.abs(level.rotation - local.rotation)) <= ON_SURFACE_TOLERANCE):
         return frame_placement

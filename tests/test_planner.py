@@ -434,20 +434,19 @@ def test_a_posture_found_before_its_stance_is_its_guess(robot):
 
 def test_a_start_placement_off_its_step_is_moved_onto_it():
     """A sensed start posture's sole lies a few mm off its step (tasks-v0's descents: 5-8 mm)
-    and turned on it: the plan starts from the nearest placement level on the step, within
-    its rectangle and yaw range; a bar's contact is held by its place along the bar alone, and
-    a placement already on its plane is kept bit for bit."""
+    and tilted on it: the plan starts from it put level on the step, where it is on it (its
+    place and heading kept); a bar's contact is held by its place along the bar alone, and a
+    placement already on its plane is kept bit for bit."""
     ladder = ladder_preset("iso14122").replace(rung_profile="square")
     target = contact_target(ladder, LimbContact("right_foot", "rung_3"), 0.04)
-    assert target.model == "planar" and target.yaw_range == (0.0, 0.0)
-    on_step = target.placement * pin.SE3(np.eye(3), np.array([0.0, -0.15, 0.0]))
-    off = on_step * pin.SE3(pin.utils.rpyToMatrix(0.02, -0.03, 0.1), np.array([0.04, 0.0, 0.006]))
-    moved = onto_surface(target, off)
-    local = target.placement.actInv(moved)
-    t_min, t_max, b_min, b_max = target.rectangle
+    assert target.model == "planar"
+    on_step = target.placement * pin.SE3(np.eye(3), np.array([0.004, -0.15, 0.0]))
+    off = on_step * pin.SE3(pin.utils.rpyToMatrix(0.02, -0.03, 0.1), np.array([0.0, 0.0, 0.006]))
+    local = target.placement.actInv(onto_surface(target, off))
     assert local.translation[2] == pytest.approx(0.0, abs=1e-12)  # on the step
-    assert t_min - 1e-12 <= local.translation[0] <= t_max + 1e-12  # within its depth
-    assert np.allclose(local.rotation, np.eye(3), atol=1e-12)  # level and square to the rung
+    assert np.allclose(local.translation[:2], target.placement.actInv(off).translation[:2])
+    assert np.allclose(local.rotation[:, 2], [0.0, 0.0, 1.0], atol=1e-12)  # level
+    assert np.arctan2(local.rotation[1, 0], local.rotation[0, 0]) == pytest.approx(0.1, abs=0.01)
     assert onto_surface(target, on_step) is on_step
     bar = contact_target(ladder_preset("iso14122"), LimbContact("right_hand", "rung_6"), 0.04)
     assert onto_surface(bar, off) is off
