@@ -236,19 +236,27 @@ class InfeasibilityReport:
 ON_SURFACE_TOLERANCE = 1e-6
 
 
-def onto_surface(target: ContactTarget, frame_placement: pin.SE3) -> pin.SE3:
+def onto_surface(target: ContactTarget, frame_placement: pin.SE3, into_region: bool = False
+                 ) -> pin.SE3:
     """``frame_placement`` (world) of a planar ``target``'s frame put level on its plane,
     where it is on it (its place and heading in the plane kept: a robot's soles stay where it
-    stands, not moved into the target's region). A sensed start posture's sole lies a few mm
-    off its step (on tasks-v0's descents 5-8 mm), and held there the plan failed its own
-    checker. Other targets' placements are returned as they are (a contact on a bar is held by
-    its place along it only, :func:`held_target`)."""
+    stands, not moved into the target's region), or with ``into_region`` the nearest such
+    placement within the target's rectangle and yaw range (a sole sensed on a step is on the
+    step, whose depth the rectangle is). A sensed start posture's sole lies a few mm off its
+    step (on tasks-v0's descents 5-8 mm above it, on seed 1000 4.7 mm beyond its depth), and
+    held there the plan failed its own checker. Other targets' placements are returned as
+    they are (a contact on a bar is held by its place along it only, :func:`held_target`)."""
     if target.model != "planar":
         return frame_placement
     local = target.placement.actInv(frame_placement)
+    t, b = float(local.translation[0]), float(local.translation[1])
     yaw = float(np.arctan2(local.rotation[1, 0], local.rotation[0, 0]))
-    level = pin.SE3(pin.utils.rpyToMatrix(0.0, 0.0, yaw),
-                    np.array([local.translation[0], local.translation[1], 0.0]))
+    if into_region:
+        t_min, t_max, b_min, b_max = target.rectangle
+        t, b = float(np.clip(t, t_min, t_max)), float(np.clip(b, b_min, b_max))
+        if target.yaw_range is not None:
+            yaw = float(np.clip(yaw, *target.yaw_range))
+    level = pin.SE3(pin.utils.rpyToMatrix(0.0, 0.0, yaw), np.array([t, b, 0.0]))
     if (np.max(np.abs(level.translation - local.translation)) <= ON_SURFACE_TOLERANCE
             and np.max(np.abs(level.rotation - local.rotation)) <= ON_SURFACE_TOLERANCE):
         return frame_placement
@@ -472,7 +480,8 @@ def _solve_sequential(ctx: _Context, stances: list[Stance], q_start: np.ndarray 
             problem = ctx.problem(stance)  # its contacts where the robot stands now:
             fixed = _frame_placements(ctx.robot, q_start, problem, stance)
             for limb, target in zip(stance.contacts, problem.contacts):
-                fixed[limb.limb] = onto_surface(target, fixed[limb.limb])
+                fixed[limb.limb] = onto_surface(target, fixed[limb.limb],
+                                                into_region=rung_index(limb.surface) is not None)
             ctx.start_placements = dict(fixed)
         problem = ctx.problem(stance, fixed, released)
         inits.append(problem.q_ref)

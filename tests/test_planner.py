@@ -435,7 +435,8 @@ def test_a_posture_found_before_its_stance_is_its_guess(robot):
 def test_a_start_placement_off_its_step_is_moved_onto_it():
     """A sensed start posture's sole lies a few mm off its step (tasks-v0's descents: 5-8 mm)
     and tilted on it: the plan starts from it put level on the step, where it is on it (its
-    place and heading kept); a bar's contact is held by its place along the bar alone, and a
+    place and heading kept), or into the step's region when asked (a sole sensed on a step
+    is on it); a bar's contact is held by its place along the bar alone, and a
     placement already on its plane is kept bit for bit."""
     ladder = ladder_preset("iso14122").replace(rung_profile="square")
     target = contact_target(ladder, LimbContact("right_foot", "rung_3"), 0.04)
@@ -448,6 +449,12 @@ def test_a_start_placement_off_its_step_is_moved_onto_it():
     assert np.allclose(local.rotation[:, 2], [0.0, 0.0, 1.0], atol=1e-12)  # level
     assert np.arctan2(local.rotation[1, 0], local.rotation[0, 0]) == pytest.approx(0.1, abs=0.01)
     assert onto_surface(target, on_step) is on_step
+    # Sensed on the step, beyond its depth and turned: into the step's region, square to it.
+    beyond = on_step * pin.SE3(pin.utils.rpyToMatrix(0.0, 0.0, 0.1), np.array([0.03, 0.0, 0.0]))
+    local = target.placement.actInv(onto_surface(target, beyond, into_region=True))
+    t_min, t_max, _, _ = target.rectangle
+    assert local.translation[0] == pytest.approx(t_max)
+    assert np.allclose(local.rotation, np.eye(3), atol=1e-12)  # the step's yaw range is 0
     bar = contact_target(ladder_preset("iso14122"), LimbContact("right_hand", "rung_6"), 0.04)
     assert onto_surface(bar, off) is off
 
