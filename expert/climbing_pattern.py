@@ -189,18 +189,23 @@ def hand_above_foot_window(ladder: LadderSpec, pattern: ClimbingPattern) -> tupl
     return low, max(high, low + (hand_step + foot_step) * ladder.pitch + 1e-9)
 
 
-def _reaches(ladder: LadderSpec, pattern: ClimbingPattern, stance: Stance, limb: str) -> bool:
-    """Whether ``limb``, just moved up, keeps to ``pattern.hand_above_foot_m``: a hand at most
-    the most above every foot, a foot at least the least below every hand (the hands lead,
-    the feet follow: a move that closes on the window from outside is fine), the window as
-    wide as :func:`hand_above_foot_window` makes it on ``ladder``."""
+def _reaches(ladder: LadderSpec, pattern: ClimbingPattern, stance: Stance, limb: str,
+             up: bool = True) -> bool:
+    """Whether ``limb``, just moved ``up`` (or down), keeps to ``pattern.hand_above_foot_m``,
+    the window as wide as :func:`hand_above_foot_window` makes it on ``ladder``. Up: a hand at
+    most the most above every foot, a foot at least the least below every hand (the hands
+    lead, the feet follow: a move that closes on the window from outside is fine). Down, the
+    mirror: a hand at least the least above every foot, a foot at most the most below every
+    hand."""
     low, high = hand_above_foot_window(ladder, pattern)
     others = FEET if limb in HANDS else HANDS
     mine = _height(ladder, stance.surface(limb))
-    heights = [_height(ladder, stance.surface(o)) for o in others if stance.surface(o)]
-    if limb in HANDS:
-        return all(mine - h <= high for h in heights)
-    return all(h - mine >= low for h in heights)
+    gaps = [mine - _height(ladder, stance.surface(o)) if limb in HANDS
+            else _height(ladder, stance.surface(o)) - mine
+            for o in others if stance.surface(o)]  # hand above foot, each pair
+    if (limb in HANDS) == up:
+        return all(gap <= high for gap in gaps)
+    return all(gap >= low for gap in gaps)
 
 
 def climbing_sequence(ladder: LadderSpec, pattern: ClimbingPattern | str | None = None,
@@ -372,8 +377,7 @@ def descending_sequence(ladder: LadderSpec, start: Stance,
                     continue
                 moved = Stance(tuple(c for c in stance.contacts if c.limb != limb)
                                + (LimbContact(limb, rung(level)),))
-                keeps_window = _reaches_down if step < 0 else _reaches
-                if not keeps_window(ladder, pattern, moved, limb):
+                if not _reaches(ladder, pattern, moved, limb, up=step > 0):
                     continue
                 if limb in FEET and not share:
                     other = FEET[1 - FEET.index(limb)]
@@ -393,16 +397,3 @@ def descending_sequence(ladder: LadderSpec, start: Stance,
 
 def _surfaces(stance: Stance) -> tuple[str | None, ...]:
     return tuple(stance.surface(limb) for limb in LIMBS)
-
-
-def _reaches_down(ladder: LadderSpec, pattern: ClimbingPattern, stance: Stance,
-                  limb: str) -> bool:
-    """Whether ``limb``, just moved down, keeps to :func:`hand_above_foot_window`: a hand at
-    least its least above every foot, a foot at most its most below every hand."""
-    low, high = hand_above_foot_window(ladder, pattern)
-    others = FEET if limb in HANDS else HANDS
-    mine = _height(ladder, stance.surface(limb))
-    heights = [_height(ladder, stance.surface(o)) for o in others if stance.surface(o)]
-    if limb in HANDS:
-        return all(mine - h >= low for h in heights)
-    return all(h - mine <= high for h in heights)

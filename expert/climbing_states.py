@@ -1056,13 +1056,13 @@ class Transfer(TimedState):
         frame = self.target.frame
         progress = min((self.elapsed_s - self.held_s) / self.segment_s, segments)
         if self.gate_x is not None and progress > 1.0:
-            if context.sensed_frame_position(frame, sensed)[0] <= self.gate_x:
+            ahead = context.sensed_frame_position(frame, sensed)[0] - self.gate_x
+            if ahead <= 0.0:
                 self.gate_x = None  # behind its rung: down it goes
             else:
                 self.held_s += context.controller.dt
                 progress = 1.0
                 if self.held_s >= self.timeout_s:
-                    ahead = context.sensed_frame_position(frame, sensed)[0] - self.gate_x
                     self._output = (f"transfer_blocked: {self.limb} {ahead * 1e3:.0f} mm short "
                                     "of behind its rung")
                     return True
@@ -1077,27 +1077,27 @@ class Transfer(TimedState):
             here = context.sensed_frame_position(frame, sensed)
             miss = self.waypoints[-1] - here
             error = float(np.linalg.norm(miss))
-            if sole_along_rung_slack(context.plan.ladder, self.target, float(here[1])):
+            along_rung = sole_along_rung_slack(context.plan.ladder, self.target, float(here[1]))
+            if along_rung:
                 error = float(np.linalg.norm(miss[[0, 2]]))  # the rung lies along y
             if error <= self.reach:
                 return True
             if self.elapsed_s - self.held_s >= self.segment_s * segments + self.timeout_s:
-                if self._lands_short(context, here):
+                if self._lands_short(here, miss, along_rung):
                     return True  # the approach goes down from there (sole_length_shortfall)
                 self._output = f"transfer_blocked: {self.limb} {error * 1e3:.0f} mm short"
                 return True
         return False
 
-    def _lands_short(self, context: ClimbContext, here: np.ndarray) -> bool:
-        """Whether a sole stopped at ``here`` (sensed) over its rung may land there: behind its
-        approach's start along its length within SOLE_LENGTH_SLACK_M, within reach of it in
-        the other directions."""
-        end = self.waypoints[-1]
-        shortfall = sole_length_shortfall(self.target, here, end)
+    def _lands_short(self, here: np.ndarray, miss: np.ndarray, along_rung: bool) -> bool:
+        """Whether a sole stopped at ``here`` (sensed), ``miss`` from its approach's start,
+        may land there: behind that start along its length within SOLE_LENGTH_SLACK_M,
+        within reach of it in the other directions (but along the rung, ``along_rung``)."""
+        shortfall = sole_length_shortfall(self.target, here, self.waypoints[-1])
         if shortfall is None:
             return False
-        miss = end - here - shortfall * self.target.placement_world[:3, 0]
-        if sole_along_rung_slack(context.plan.ladder, self.target, float(here[1])):
+        miss = miss - shortfall * self.target.placement_world[:3, 0]
+        if along_rung:
             miss[1] = 0.0
         return float(np.linalg.norm(miss)) <= self.reach
 

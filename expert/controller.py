@@ -151,7 +151,9 @@ class Controller:
         """(nq,) the model's configuration from the sensed joint angles, the waist's attitude
         from the IMU (carried from the chest to the waist by the kinematics), the waist at the
         origin. Leaves the model's frames at it."""
-        sensed = self.parse(observation)
+        return self._sensed_posture(self.parse(observation))
+
+    def _sensed_posture(self, sensed: dict[str, np.ndarray]) -> np.ndarray:
         q = pin.neutral(self.robot.model)
         q[self.robot.body_joint_q] = sensed["joint_position"][self.robot.servo_of_body_joint]
         model, data = self.robot.model, self.robot.data
@@ -164,8 +166,8 @@ class Controller:
         return q
 
     def _reset(self, observation: np.ndarray, translation_of_soles) -> None:
-        q = self.sensed_posture(observation)
         sensed = self.parse(observation)
+        q = self._sensed_posture(sensed)
         self.jaw_targets = sensed["joint_position"][self.robot.gripper_servos].copy()
         self.jaw_commands = self.jaw_targets.copy()
         data = self.robot.data

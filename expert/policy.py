@@ -256,11 +256,13 @@ class ExpertPolicy:
             self.plan_cache.put(key, plan)
         return plan
 
-    def locate_start(self, ladder: LadderSpec, observation: np.ndarray) -> LocatedStance:
-        """Where the robot starts a descent: the stance it holds, found from its sensed
-        posture on the known ladder (:func:`expert.ladder_localization.locate_on_ladder`), its
-        lower foot on the task's start rung."""
-        q_sensed = Controller().sensed_posture(observation)
+    def locate_start(self, ladder: LadderSpec, observation: np.ndarray,
+                     controller: Controller) -> LocatedStance:
+        """Where the robot starts a descent: the stance it holds, found from its posture as
+        ``controller`` senses it, on the known ladder
+        (:func:`expert.ladder_localization.locate_on_ladder`), its lower foot on the task's
+        start rung."""
+        q_sensed = controller.sensed_posture(observation)
         return locate_on_ladder(self._robot, ladder, q_sensed, self.jaw_stop_rad,
                                 descend_start_foot_rung(ladder))
 
@@ -312,13 +314,14 @@ class ExpertPolicy:
         """Plans for the episode's ladder and starts the plan's execution from its first
         stance (where every environment of the suite starts)."""
         ladder = info["ladder"]
-        start = (self.locate_start(ladder, observation) if self.config.direction == "down"
-                 else None)
+        controller = Controller()
+        start = (self.locate_start(ladder, observation, controller)
+                 if self.config.direction == "down" else None)
         self.plan = self.plan_for(ladder, start)
         online = (OnlinePostures(self.plan.ladder, self.jaw_stop_rad, self.config.planner,
                                  self._robot) if self.config.replan_online else None)
         self.execution = PlanExecution(self.plan, 0, len(self.plan.stances) - 1, observation,
-                                       online_postures=online)
+                                       controller=controller, online_postures=online)
 
     def act(self, observation: np.ndarray) -> np.ndarray:
         """The action for ``observation`` (float32, in the environment's action space)."""
