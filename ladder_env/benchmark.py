@@ -223,7 +223,31 @@ def markdown_table(report: dict[str, Any]) -> str:
         for e in report["conditions"] if e["summary"].get("servo_off_joints")]
     if switched_off:
         lines += ["", "Servos switched off (episodes per joint):", *switched_off]
+    lines += ["", "Episodes:", "", "| condition | seed | success | rungs | simulated [s] | end |",
+              "|---|---|---|---|---|---|"]
+    for entry in report["conditions"]:
+        for episode in entry["episodes"]:
+            lines.append(f"| {entry['summary']['name']} | {episode['seed']} "
+                         f"| {'yes' if episode['success'] else 'no'} "
+                         f"| {episode['rungs_climbed']} | {episode['simulated_s']:.1f} "
+                         f"| {_episode_end(episode)} |")
     return "\n".join(lines) + "\n"
+
+
+EPISODE_END_CHARS = 120  # a policy's reason cut to this in the markdown (whole in the JSON)
+
+
+def _episode_end(episode: dict[str, Any]) -> str:
+    """How an episode ended, for a table cell: success, the environment's failure (a fall, a
+    servo-off), else the policy's own reason for giving up, else the time limit or the cut."""
+    if episode["success"]:
+        return "success"
+    if episode["failure"] != "none":
+        return episode["failure"]
+    if episode["policy_failure"]:
+        reason = episode["policy_failure"].replace("|", "/")
+        return reason if len(reason) <= EPISODE_END_CHARS else reason[:EPISODE_END_CHARS] + "..."
+    return "time limit" if episode["truncated"] else "cut at max_steps"
 
 
 def plot_success_against_ladder(report: dict[str, Any], path: Path) -> None:

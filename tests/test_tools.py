@@ -70,6 +70,13 @@ def test_harness_measures_a_tiny_suite_and_writes_its_report(tmp_path):
     assert data["suite"]["name"] == "tiny-v0" and data["policy"] == "random"
     table = paths["markdown"].read_text()
     assert "| climb/firm | 0% |" in table and "| mount/weak | 0% |" in table
+    # One row per episode, with its seed and how it ended.
+    rows = [line for line in table.splitlines() if line.startswith("| mount/weak | ")]
+    assert [row.split(" | ")[1] for row in rows[1:]] == ["7", "8"]  # after the summary's
+    for row, episode in zip(rows[1:], data["conditions"][1]["episodes"]):
+        ended = episode["failure"] if episode["failure"] != "none" else (
+            "time limit" if episode["truncated"] else "cut at max_steps")
+        assert row.endswith(f"| {ended} |"), row
     any_switched_off = any(e["servo_off_joints"] for c in data["conditions"] for e in c["episodes"])
     assert ("Servos switched off (episodes per joint):" in table) == any_switched_off
     assert paths["plot"].stat().st_size > 10_000
@@ -94,7 +101,10 @@ def test_harness_takes_any_callable_policy():
                       progress=False)
     episode = report["conditions"][0]["episodes"][0]
     assert episode["steps"] == 50 and episode["failure"] == "none"
-    assert "cut at 50 steps" in markdown_table(report)
+    table = markdown_table(report)
+    assert "cut at 50 steps" in table
+    assert f"| {suite.conditions[0].name} | {episode['seed']} | no | 0 | 0.2 | cut at max_steps |" \
+        in table
 
 
 class GivesUpAfter(HoldPolicy):
@@ -127,7 +137,9 @@ def test_the_harness_can_end_an_episode_after_the_policy_gave_up():
     assert episode["steps"] == 40 + 100  # 0.5 s of 5 ms steps after it gave up
     assert episode["policy_failure"] == "transfer_blocked: a test's"
     assert episode["policy_state"] == "given_up"  # where the policy was at the end
-    assert "ended 0.5 s after the policy gave up" in markdown_table(report)
+    table = markdown_table(report)
+    assert "ended 0.5 s after the policy gave up" in table
+    assert "| no | 0 | 0.7 | transfer_blocked: a test's |" in table  # 140 steps of 5 ms
     # Without it the episode runs to its limit.
     held = evaluate(lambda env: GivesUpAfter(env, 40), suite, episodes=1, max_steps=400,
                     progress=False)
