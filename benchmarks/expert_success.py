@@ -40,7 +40,8 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     parser.add_argument("--plan-cache", default="out/plans")
     parser.add_argument("--max-steps", type=int, default=None)
-    parser.add_argument("--only", default=None, help="conditions whose name contains this")
+    parser.add_argument("--only", default=None,
+                        help="the condition of this name, else those whose name contains this")
     parser.add_argument("--stop-after-give-up", type=float, default=STOP_AFTER_GIVE_UP_S,
                         metavar="S", help="end an episode S seconds after the expert gave up "
                         "(its safe hold; a negative value: run to the time limit)")

@@ -194,7 +194,8 @@ def build_parser() -> argparse.ArgumentParser:
     bench_parser.add_argument("--max-steps", type=_positive(int), default=None,
                               help="cut every episode after this many steps")
     bench_parser.add_argument("--only", default=None,
-                              help="run only the conditions whose name contains this")
+                              help="run only the condition of this name, else those whose "
+                                   "name contains this")
     bench_parser.add_argument("--workers", type=_positive(int), default=1,
                               help="processes running episodes in parallel")
     bench_parser.add_argument("--plan-cache", default=None,

@@ -74,8 +74,11 @@ class Suite:
                     conditions=[c.describe() for c in self.conditions])
 
     def only(self, substring: str) -> Suite:
-        """The conditions whose name contains ``substring`` (the name records the choice)."""
-        chosen = tuple(c for c in self.conditions if substring in c.name)
+        """The condition named ``substring``, if one is; else those whose name contains it
+        (``LadderClimb-v0/firm`` is one condition, not InclinedLadderClimb-v0/firm too). The
+        suite's name records the choice."""
+        chosen = tuple(c for c in self.conditions if substring == c.name) or tuple(
+            c for c in self.conditions if substring in c.name)
         if not chosen:
             raise InvalidEnvOptionError(
                 f"no condition of suite {self.name!r} matches {substring!r}; its conditions: "

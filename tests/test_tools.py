@@ -161,6 +161,12 @@ def test_suites_are_versioned_and_name_registered_environments():
     mount = tasks.only("LadderMount-v0")
     assert mount.name == "tasks-v0[LadderMount-v0]"
     assert [c.name for c in mount.conditions] == ["LadderMount-v0/firm", "LadderMount-v0/hrp2_2014"]
+    # A full name is that condition alone, though another's name contains it.
+    climb = tasks.only("LadderClimb-v0/firm")
+    assert [c.name for c in climb.conditions] == ["LadderClimb-v0/firm"]
+    assert [c.name for c in tasks.only("LadderClimb-v0").conditions] == [
+        "LadderClimb-v0/firm", "LadderClimb-v0/hrp2_2014", "InclinedLadderClimb-v0/firm",
+        "InclinedLadderClimb-v0/hrp2_2014"]
     with pytest.raises(InvalidEnvOptionError, match="no condition of suite 'tasks-v0' matches"):
         tasks.only("Walk")
     with pytest.raises(InvalidEnvOptionError, match="suite 'nope'.*allowed"):
