@@ -66,9 +66,7 @@ class ConditionSummary:
         per_rung = [r.seconds_per_rung for r in results if r.seconds_per_rung is not None]
         failures: dict[str, int] = {}
         for r in results:
-            reason = r.failure if r.failure != "none" else (
-                f"policy: {r.policy_failure}" if r.policy_failure
-                else ("time_limit" if r.truncated else "none"))
+            reason = end_reason(r.failure, r.policy_failure, r.truncated)
             if not r.success:
                 failures[reason] = failures.get(reason, 0) + 1
         servo_off_joints: dict[str, int] = {}
@@ -230,24 +228,31 @@ def markdown_table(report: dict[str, Any]) -> str:
             lines.append(f"| {entry['summary']['name']} | {episode['seed']} "
                          f"| {'yes' if episode['success'] else 'no'} "
                          f"| {episode['rungs_climbed']} | {episode['simulated_s']:.1f} "
-                         f"| {_episode_end(episode)} |")
+                         f"| {_episode_end_cell(episode)} |")
     return "\n".join(lines) + "\n"
 
 
 EPISODE_END_CHARS = 120  # a policy's reason cut to this in the markdown (whole in the JSON)
 
 
-def _episode_end(episode: dict[str, Any]) -> str:
-    """How an episode ended, for a table cell: success, the environment's failure (a fall, a
-    servo-off), else the policy's own reason for giving up, else the time limit or the cut."""
+def end_reason(failure: str, policy_failure: str, truncated: bool) -> str:
+    """Why an episode that did not succeed ended: the environment's failure (a fall, a
+    servo-off), else the policy's reason for giving up ("policy: ..."), else "time_limit",
+    else "none" (the harness's cut)."""
+    if failure != "none":
+        return failure
+    if policy_failure:
+        return f"policy: {policy_failure}"
+    return "time_limit" if truncated else "none"
+
+
+def _episode_end_cell(episode: dict[str, Any]) -> str:
+    """How an episode ended, for a markdown cell: "success" or its :func:`end_reason`."""
     if episode["success"]:
         return "success"
-    if episode["failure"] != "none":
-        return episode["failure"]
-    if episode["policy_failure"]:
-        reason = episode["policy_failure"].replace("|", "/")
-        return reason if len(reason) <= EPISODE_END_CHARS else reason[:EPISODE_END_CHARS] + "..."
-    return "time limit" if episode["truncated"] else "cut at max_steps"
+    reason = end_reason(episode["failure"], episode["policy_failure"], episode["truncated"])
+    reason = reason.replace("|", "/")
+    return reason if len(reason) <= EPISODE_END_CHARS else reason[:EPISODE_END_CHARS] + "..."
 
 
 def plot_success_against_ladder(report: dict[str, Any], path: Path) -> None:

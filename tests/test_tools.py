@@ -75,7 +75,7 @@ def test_harness_measures_a_tiny_suite_and_writes_its_report(tmp_path):
     assert [row.split(" | ")[1] for row in rows[1:]] == ["7", "8"]  # after the summary's
     for row, episode in zip(rows[1:], data["conditions"][1]["episodes"]):
         ended = episode["failure"] if episode["failure"] != "none" else (
-            "time limit" if episode["truncated"] else "cut at max_steps")
+            "time_limit" if episode["truncated"] else "none")
         assert row.endswith(f"| {ended} |"), row
     any_switched_off = any(e["servo_off_joints"] for c in data["conditions"] for e in c["episodes"])
     assert ("Servos switched off (episodes per joint):" in table) == any_switched_off
@@ -103,7 +103,7 @@ def test_harness_takes_any_callable_policy():
     assert episode["steps"] == 50 and episode["failure"] == "none"
     table = markdown_table(report)
     assert "cut at 50 steps" in table
-    assert f"| {suite.conditions[0].name} | {episode['seed']} | no | 0 | 0.2 | cut at max_steps |" \
+    assert f"| {suite.conditions[0].name} | {episode['seed']} | no | 0 | 0.2 | none |" \
         in table
 
 
@@ -139,7 +139,7 @@ def test_the_harness_can_end_an_episode_after_the_policy_gave_up():
     assert episode["policy_state"] == "given_up"  # where the policy was at the end
     table = markdown_table(report)
     assert "ended 0.5 s after the policy gave up" in table
-    assert "| no | 0 | 0.7 | transfer_blocked: a test's |" in table  # 140 steps of 5 ms
+    assert "| no | 0 | 0.7 | policy: transfer_blocked: a test's |" in table  # 140 steps of 5 ms
     # Without it the episode runs to its limit.
     held = evaluate(lambda env: GivesUpAfter(env, 40), suite, episodes=1, max_steps=400,
                     progress=False)
