@@ -8,7 +8,8 @@ checks are named "transition:..."), at its posture q and its point forces:
 * contact placement: each contact's points on its surface within ``position_tol_m`` (a sole's
   points on the floor, the landing, a round rung's surface or a flat rung's top face; a clamp's
   bar inside its cavity), the sole or bar axis aligned within ``angle_tol_rad``, and the stored
-  frame placement equal to q's;
+  frame placement equal to q's; a clamp's bar fitting its shut cavity at the clamp's turn (a
+  square bar only near face-on), within ``position_tol_m``;
 * static equilibrium, by Newton-Euler on the whole robot: sum F + m g = 0 and
   sum (p - c) x F = 0 about the CoM c, within ``equilibrium_tol``;
 * torque limits: tau = g(q) - sum_p J_p^T F_p inside the effort limits on every body joint;
@@ -156,6 +157,23 @@ def _placement_errors(ladder: LadderSpec, contact: PlannedContact, placement: pi
     return max(on_top, off_step, outside_y), _tilt(rotation[:, 2], up)
 
 
+def _bar_excess_in_cavity(ladder: LadderSpec, clamp_rotation: np.ndarray,
+                          jaw_stop_rad: float) -> float:
+    """[m] by how much the rung's section, seen in the clamp's axes (x across the cavity, z
+    from the lip to the palm), is wider or deeper than the shut cavity (0 when it fits): a
+    square bar held aslant fills it corner to corner."""
+    if ladder.rung_profile == "round":
+        across = along = ladder.rung_diameter
+    else:
+        half_x, half_z = ladder.rung_step_depth / 2, ladder.rung_vertical_size / 2
+        corners = np.array([[sx * half_x, 0.0, sz * half_z] for sx in (-1, 1) for sz in (-1, 1)])
+        local = corners @ clamp_rotation  # rows: the corners in the clamp's axes
+        across = float(np.ptp(local[:, 0]))
+        along = float(np.ptp(local[:, 2]))
+    depth = clamp.CAVITY_BASE_DEPTH + clamp.JAW_LEVER_M * np.sin(jaw_stop_rad)
+    return max(across - 2 * clamp.CAVITY_HALF_WIDTH, along - depth, 0.0)
+
+
 def _touching(plan: Plan, index: int) -> list[tuple[str, str]]:
     """The (limb, surface) pairs of stance ``index`` and of its neighbours: a contact just
     removed leaves from its surface, one about to be added goes down to it (a plan read
@@ -233,6 +251,10 @@ def _check_posture(robot: RobotModel, collision: CollisionGeometry, plan: Plan,
         record("contact_position_m", position, tol.position_m, f"{contact.limb} on "
                f"{contact.surface}")
         record("contact_angle_rad", angle, tol.angle_rad, f"{contact.limb} on {contact.surface}")
+        if contact.kind == "clamp_on_bar":
+            record("clamp_fit_m", _bar_excess_in_cavity(plan.ladder, placement.rotation,
+                                                        plan.jaw_stop_rad),
+                   tol.position_m, f"{contact.limb} on {contact.surface}")
         points, normals = _world_points(contact, placement)
         jacobian = pin.getFrameJacobian(model, data, frame, pin.LOCAL_WORLD_ALIGNED)
         for point, normal, force in zip(points, normals, contact.forces_world):

@@ -276,10 +276,24 @@ def held_target(target: ContactTarget, frame_placement: pin.SE3, turn_weight: fl
     along = float(target.placement.rotation[:, 0] @ (point - target.placement.translation))
     if target.turn_range is not None and target.contact.kind != "clamp_on_bar":
         return replace(target, slide_range=(along, along))  # a sole's rock bounds hold
-    # A clamp turns about its bar from where it was (a new grasp's bounds were its own).
+    # A clamp turns about its bar from where it was (a new grasp's bounds were its own), a
+    # rectangular bar's within the turns at which it fits the cavity where it is held.
+    low, high, fits = -HELD_TURN_RAD, HELD_TURN_RAD, None
+    if target.fit_turns is not None:
+        held = turn_about_bar(target, frame_placement.rotation)
+        fit_low, fit_high = nearest_interval(target.fit_turns, held)
+        low, high = max(low, fit_low - held), max(min(high, fit_high - held), 0.0)
+        low = min(low, 0.0)  # where it is held, even a hair outside the fit
+        fits = ((fit_low - held, fit_high - held),)
     reference = frame_placement.rotation @ normal_to_bar_in_frame(target)
-    return replace(target, slide_range=(along, along), turn_range=(-HELD_TURN_RAD, HELD_TURN_RAD),
-                   turn_reference=reference, turn_weight=turn_weight)
+    return replace(target, slide_range=(along, along), turn_range=(low, high),
+                   turn_reference=reference, turn_weight=turn_weight, fit_turns=fits)
+
+
+def nearest_interval(intervals: tuple[tuple[float, float], ...], value: float
+                     ) -> tuple[float, float]:
+    """The interval of ``intervals`` (non-empty) that holds ``value``, else the nearest."""
+    return min(intervals, key=lambda i: max(i[0] - value, value - i[1], 0.0))
 
 
 def apply_settings(problem: PostureProblem, settings: PlannerSettings) -> PostureProblem:
@@ -324,6 +338,9 @@ class _Context:
         # Postures found for stances before their turn in the sequence (the grasp from the
         # floor): that stance's last guess.
         self.guesses: dict[Stance, np.ndarray] = {}
+        # (limb, surface) -> the turns [rad] its clamp keeps on that rectangular bar, chosen
+        # where the bar fits the cavity (fit_grasps); a strategy chooses its own.
+        self.fit_windows: dict[tuple[str, str], tuple[float, float]] = {}
 
     def spend(self, result, where: str, stances: int = 1):
         """Counts ``result``'s iterations against the budget, a global solve's times the square
@@ -392,7 +409,52 @@ class _Context:
             if fixed and limb.limb in fixed:
                 problem.contacts[index] = held_target(target, fixed[limb.limb],
                                                       problem.weights.held_turn)
+            elif (limb.limb, limb.surface) in self.fit_windows:
+                low, high = self.fit_windows[limb.limb, limb.surface]
+                if target.turn_range is not None:
+                    low, high = max(low, target.turn_range[0]), min(high, target.turn_range[1])
+                problem.contacts[index] = replace(target, turn_range=(low, max(low, high)))
         return problem
+
+    def fit_grasps(self, stance: Stance, problem: PostureProblem, result: PostureResult,
+                   fixed: dict[str, pin.SE3] | None, released: LimbContact | None,
+                   where: str) -> tuple[PostureProblem, PostureResult]:
+        """``stance``'s solution ``result`` with each new grasp of a rectangular bar turned to
+        where the bar fits the clamp (ContactTarget.fit_turns: a square bar only near face-on):
+        a grasp that converged outside re-solved from there with its turn bounded to the
+        nearest fitting interval (the next nearest if that fails), the interval then kept for
+        that limb on that bar (``fit_windows``) by every problem after. Returns the problem
+        and result that hold (the last tried when none converges)."""
+        for limb, target in zip(stance.contacts, problem.contacts):
+            key = (limb.limb, limb.surface)
+            if (target.fit_turns is None or key in self.fit_windows
+                    or (fixed and limb.limb in fixed)):
+                continue
+            placements = _frame_placements(self.robot, result.q, problem, stance)
+            turn = turn_about_bar(target, placements[limb.limb].rotation)
+            allowed = target.turn_range or (-np.pi, np.pi)
+            windows = [(max(low, allowed[0]), min(high, allowed[1]))
+                       for low, high in target.fit_turns]
+            windows = sorted((w for w in windows if w[0] <= w[1]),
+                             key=lambda w: max(w[0] - turn, turn - w[1], 0.0))
+            if not windows:
+                raise PlanningError(
+                    f"{limb.limb} on {limb.surface}: the {self.ladder.rung_profile} rung fits "
+                    f"the clamp at no turn within {allowed[0]:.2f}..{allowed[1]:.2f} rad")
+            if windows[0][0] <= turn <= windows[0][1]:
+                self.fit_windows[key] = windows[0]
+                continue
+            for window in windows[:FIT_WINDOW_TRIES]:
+                self.fit_windows[key] = window
+                problem = self.problem(stance, fixed, released)
+                result = self.solve(problem, result.q, None,
+                                    f"{where} ({limb.limb} turned to fit {limb.surface})")
+                if result.converged:
+                    break
+            if not result.converged:
+                self.fit_windows[key] = windows[0]
+                return problem, result
+        return problem, result
 
     def mirror_partner(self, q: np.ndarray, stance: Stance, added: LimbContact
                        ) -> np.ndarray | None:
@@ -495,6 +557,9 @@ def _solve_sequential(ctx: _Context, stances: list[Stance], q_start: np.ndarray 
                 break
             if best is None or _badness(result) < _badness(best):
                 best = result
+        if best.converged:
+            problem, best = ctx.fit_grasps(stance, problem, best, fixed, released,
+                                           f"stance {index}")
         if best.converged:
             solved.append((problem, best))
         elif not (repair and _repair(ctx, stances, solved, index, best.q)):
@@ -604,6 +669,7 @@ def _repair(ctx: _Context, stances: list[Stance],
     return False
 
 
+FIT_WINDOW_TRIES = 2  # a grasp outside its bar's fitting turns: the nearest intervals tried
 PERIOD_SEARCH_STANCES = 16  # how far back a climb's repeating stance is looked for
 REPAIR_WINDOWS = (2, 3, 4, 6, 8)
 PARTNER = {"right_foot": "left_foot", "left_foot": "right_foot", "right_hand": "left_hand",
@@ -785,6 +851,7 @@ def _plan_stances(ctx: _Context, stances: list[Stance], mode: str, direction: st
     reports = []
     for strategy in settings.strategies:
         ctx.strategy = strategy
+        ctx.fit_windows = {}
         try:
             solved = _solve_sequential(ctx, stances, q_start)
             break

@@ -111,6 +111,11 @@ class ContactTarget:
             ``turn_reference``, or None (free to turn).
         turn_reference: cylindrical only: (3,) world direction, normal to the bar, that the
             frame's first axis normal to ``bar_axis_in_frame`` points along at turn 0.
+        fit_turns: a clamp on a rectangular bar only: the turns [rad] from ``turn_reference``
+            at which the bar fits the shut cavity (intervals, :func:`models.hrp2.gripper.
+            box_bar_fit_turns`), or None (any turn: a round bar). Not a constraint of the
+            problem (its turns are not an interval): the planner bounds ``turn_range`` to one
+            of them, and a held clamp keeps within the one it holds (``held_target``).
         turn_weight: cylindrical with a ``turn_range`` only: cost per rad^2 of the turn from
             ``turn_reference`` (a held clamp drawn back to where it was held, not swung to the
             range's bound and back between consecutive postures).
@@ -130,6 +135,7 @@ class ContactTarget:
     turn_reference: np.ndarray = field(default_factory=lambda: np.array([1.0, 0.0, 0.0]))
     turn_weight: float = 0.0
     carries_force: bool = True
+    fit_turns: tuple[tuple[float, float], ...] | None = None
 
     def __post_init__(self) -> None:
         if self.model not in CONTACT_MODELS:

@@ -194,7 +194,21 @@ def contact_target(ladder: LadderSpec, limb: LimbContact, jaw_stop_rad: float,
     return ContactTarget(clamp_on_bar(name, side, friction), "cylindrical",
                          pin.SE3(BAR_ROTATION, ladder.rung_center(rung)),
                          slide_range=(low, high), point_in_frame=[0.0, 0.0, -rest],
-                         turn_range=turn, turn_reference=np.array([0.0, 0.0, 1.0]))
+                         turn_range=turn, turn_reference=np.array([0.0, 0.0, 1.0]),
+                         fit_turns=clamp_fit_turns(ladder, jaw_stop_rad))
+
+
+def clamp_fit_turns(ladder: LadderSpec, jaw_stop_rad: float
+                    ) -> tuple[tuple[float, float], ...] | None:
+    """The shut clamp's turns [rad] about ``ladder``'s rungs (from mouth-level, the turn
+    reference of :func:`contact_target`) at which a rung fits its cavity, the jaw at
+    ``jaw_stop_rad``: None for a round rung (it fits at any turn, or not at all: the ladder's
+    rungs are within the cavity's size), else :func:`models.hrp2.gripper.box_bar_fit_turns`
+    of the rung's section."""
+    if ladder.rung_profile == "round":
+        return None
+    return clamp.box_bar_fit_turns(jaw_stop_rad, ladder.rung_step_depth,
+                                   ladder.rung_vertical_size)
 
 
 def contact_geoms(limb: LimbContact) -> tuple[str, ...]:

@@ -14,7 +14,15 @@ from expert.climbing_pattern import climbing_sequence, grasp_rung_candidates, us
 from expert.plan import Plan
 from expert.plan_checker import check_plan
 from expert.plan_process import plan_climb_in_fresh_process
-from expert.planner import PlannerSettings, Strategy, onto_surface, plan_climb, plan_stances
+from expert.planner import (
+    HELD_TURN_RAD,
+    PlannerSettings,
+    Strategy,
+    held_target,
+    onto_surface,
+    plan_climb,
+    plan_stances,
+)
 from expert.policy import expert_config
 from expert.robot_model import RobotModel
 from expert.stance_problem import contact_target
@@ -29,14 +37,26 @@ from models.hrp2 import GRIPPER_PRESETS
 from models.ladder_spec import ladder_preset
 
 JAW_STOP = GRIPPER_PRESETS["firm"].jaw_stop_rad
+# A clamp's frame at mouth-level on a rung (the fingers, -z, towards the ladder; x up).
+HAND_AT_LEVEL = np.array([[0.0, 0.0, -1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]])
 ISO = ladder_preset("iso14122")
-# Two ladders of the tasks-v0 suite (LadderMount-v0, randomize=True, seeds 1001 and 1004),
-# rounded: 0.40 m wide with square rungs at 0.271 m, and leaning back 13 degrees with round rungs
-# at 0.225 m.
-NARROW_SQUARE = ISO.replace(angle_deg=84.45, pitch=0.2709, first_rung_height=0.2709,
-                            clear_width=0.4031, rung_profile="square", rung_depth=0.0327,
-                            rung_thickness=0.0327, stringer_depth=0.053,
-                            stringer_thickness=0.0087, friction=0.64)
+# Two ladders of the tasks-v0 suite (LadderMount-v0, randomize=True, seeds 1001 and 1004):
+# 0.40 m wide with square rungs at 0.271 m (as drawn: the mount there is planned at the margin
+# of the budget, and rounded to 4 digits it spends all of it, since its clamps turn only where
+# the 32.7 mm bars fit), and, rounded, leaning back 13 degrees with round rungs at 0.225 m.
+NARROW_SQUARE = ISO.replace(angle_deg=84.451514990596, pitch=0.2709446196427463,
+                            first_rung_height=0.2709446196427463,
+                            clear_width=0.4031400935640663, rung_profile="square",
+                            rung_depth=0.032726241032658004,
+                            rung_thickness=0.032726241032658004,
+                            stringer_depth=0.053044088090206,
+                            stringer_thickness=0.008720980029650837,
+                            friction=0.6394248534083897)
+# tasks-v0's seed 1008 (LadderMount-v0), rounded: square rungs near the norms' thickest.
+THICK_SQUARE = ISO.replace(angle_deg=80.98, pitch=0.2375, first_rung_height=0.2375,
+                           clear_width=0.5626, rung_profile="square", rung_depth=0.0347,
+                           rung_thickness=0.0347, stringer_depth=0.0554,
+                           stringer_thickness=0.0095, friction=0.61)
 LEANING_ROUND = ISO.replace(angle_deg=76.88, pitch=0.2251, first_rung_height=0.2251,
                             clear_width=0.426, rung_diameter=0.0251, stringer_depth=0.0555,
                             stringer_thickness=0.0113, friction=0.82)
@@ -472,3 +492,63 @@ def test_a_clamp_turn_bound_applies_to_new_grasps_on_the_ladder():
     for bad in (0.0, -0.1, 2.0, float("nan")):
         with pytest.raises(PlanningError, match="clamp_turn_rad"):
             PlannerSettings(clamp_turn_rad=bad)
+
+
+def _clamp_turns(plan: Plan) -> list[tuple[str, str, float]]:
+    """(limb, surface, turn [rad] from mouth-level) of every clamp contact of every posture."""
+    turns = []
+    for planned in plan.stances:
+        for posture in (planned, planned.transition):
+            for contact in posture.contacts if posture is not None else ():
+                if contact.kind == "clamp_on_bar":
+                    hand_x = contact.placement_world[:3, 0]
+                    turns.append((contact.limb, contact.surface,
+                                  float(np.arctan2(hand_x[0], hand_x[2]))))
+    return turns
+
+
+def test_a_clamp_on_a_square_rung_turns_only_where_the_rung_fits(robot):
+    """Free to turn within the standing grasp's 0.8 rad, the mount's clamps took 34.7 mm
+    square rungs 0.8 rad aslant: the bar filled the cavity corner to corner, the jaw stopped
+    0.27 rad open and the right wrist pitch's servo switched off (tasks-v0 seed 1008). Each
+    grasp now turns where the bar fits (ContactTarget.fit_turns, within 0.1 rad of face-on),
+    held clamps too, and the checker's clamp_fit holds; the same plan with thicker bars
+    fails it."""
+    plan = plan_climb(THICK_SQUARE, jaw_stop_rad=JAW_STOP, target_rung=1,
+                      settings=expert_config("LadderMount-v0").planner,
+                      q_start=robot.half_sitting(), robot=robot)
+    report = check_plan(plan, robot)
+    assert report.passed, str(report)
+    fits = contact_target(THICK_SQUARE, LimbContact("right_hand", "rung_4"),
+                          JAW_STOP).fit_turns
+    assert fits is not None
+    turns = _clamp_turns(plan)
+    assert {limb for limb, _, _ in turns} == {"right_hand", "left_hand"}
+    for limb, surface, turn in turns:
+        assert any(low - 1e-3 <= turn <= high + 1e-3 for low, high in fits), (
+            f"{limb} on {surface} turned {turn:.3f} rad, outside {fits}")
+    thicker = replace(plan, ladder=THICK_SQUARE.replace(rung_depth=0.0375,
+                                                       rung_thickness=0.0375))
+    failed = {f.check for f in check_plan(thicker, robot).failures}
+    assert "clamp_fit_m" in failed
+
+
+def test_a_round_rung_fits_the_clamp_at_any_turn_and_a_held_clamp_keeps_its_fit():
+    """Round rungs and the hrp2_2014 clamp's deep cavity set no fitting turns; a held clamp
+    on a square rung may turn (planner.held_target) only within the fitting turns about
+    where it is held, not planner.HELD_TURN_RAD either way."""
+    hand = LimbContact("left_hand", "rung_5")
+    assert contact_target(ISO, hand, JAW_STOP).fit_turns is None
+    loose = GRIPPER_PRESETS["hrp2_2014"].jaw_stop_rad
+    assert contact_target(THICK_SQUARE, hand, loose).fit_turns is None
+    target = contact_target(THICK_SQUARE, hand, JAW_STOP)
+    level = [w for w in target.fit_turns if w[0] <= 0.0 <= w[1]][0]
+    turn = 0.05  # held 0.05 rad from mouth-level: free to turn only up to the fit's edges
+    placement = pin.SE3(pin.utils.rotate("y", turn) @ HAND_AT_LEVEL,
+                        THICK_SQUARE.rung_center(5))
+    held = held_target(target, placement)
+    assert held.turn_range[0] == pytest.approx(level[0] - turn, abs=1e-6)
+    assert held.turn_range[1] == pytest.approx(level[1] - turn, abs=1e-6)
+    round_held = held_target(contact_target(ISO, hand, JAW_STOP),
+                             pin.SE3(HAND_AT_LEVEL, ISO.rung_center(5)))
+    assert round_held.turn_range == (-HELD_TURN_RAD, HELD_TURN_RAD)

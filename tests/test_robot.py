@@ -508,6 +508,98 @@ def test_gripper_opens_at_its_strength(preset_name):
     assert opening_force == pytest.approx(preset.strength_n, rel=0.15)
 
 
+def hand_around_box_bar_model(preset, depth_m: float, thickness_m: float,
+                              turn_rad: float) -> tuple[mujoco.MjModel, float]:
+    """The right hand (palm, walls, jaw and its servo, the preset written as the environment
+    does) fixed around a rectangular bar along world y (``depth_m`` along x, ``thickness_m``
+    along z, as the ladders' square and flat rungs), turned ``turn_rad`` about the bar from
+    mouth-level and resting on the palm; the jaw open. Returns it and the jaw's open angle."""
+    robot = ET.parse(mjcf_path()).getroot()
+    hand = copy.deepcopy(robot.find(".//body[@name='r_hand']"))
+    for joint in hand.findall("joint"):  # the wrist compliance hinge: the hand is fixed here
+        hand.remove(joint)
+    actuator = copy.deepcopy(robot.find("actuator/position[@joint='RARM_JOINT6']"))
+    rotation = np.array([[math.cos(turn_rad), 0.0, math.sin(turn_rad)], [0.0, 1.0, 0.0],
+                         [-math.sin(turn_rad), 0.0, math.cos(turn_rad)]]) @ HAND_ROTATION
+    _, along = G.box_bar_extent_m(depth_m, thickness_m, turn_rad)
+    # The bar's centre in the hand frame: on the cavity's centre line, its section touching
+    # the palm (0.2 mm off it).
+    centre_in_hand = np.array([0.0, 0.0, G.PALM_FACE_Z - along / 2 - 2e-4])
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, rotation.ravel())
+    hand.set("pos", " ".join(map(str, -rotation @ centre_in_hand)))
+    hand.set("quat", " ".join(map(str, quat)))
+    root = ET.Element("mujoco", model="hand_around_box_bar")
+    ET.SubElement(root, "compiler", angle="radian", inertiafromgeom="false", autolimits="true")
+    ET.SubElement(root, "option", timestep="0.001", integrator="implicitfast", gravity="0 0 0")
+    world = ET.SubElement(root, "worldbody")
+    ET.SubElement(world, "geom", name="bar", type="box",
+                  size=f"{depth_m / 2} 0.3 {thickness_m / 2}", contype="1", conaffinity="1",
+                  condim="3", margin="0", gap="0")
+    world.append(hand)
+    ET.SubElement(root, "actuator").append(actuator)
+    model = mujoco.MjModel.from_xml_string(ET.tostring(root, encoding="unicode"))
+    joint, act = model.joint("RARM_JOINT6").id, model.actuator("RARM_JOINT6").id
+    params = preset_jaw_parameters(preset)
+    model.jnt_range[joint] = params["jnt_range"]
+    model.jnt_actfrcrange[joint] = params["jnt_actfrcrange"]
+    model.actuator_forcerange[act] = params["actuator_forcerange"]
+    model.actuator_ctrlrange[act] = params["actuator_ctrlrange"]
+    model.actuator_gainprm[act] = params["actuator_gainprm"]
+    model.actuator_biasprm[act] = params["actuator_biasprm"]
+    return model, 1.2
+
+
+def shut_jaw_around_box_bar(preset_name: str, side_m: float, turn_rad: float) -> float:
+    """[rad] past its stop where the jaw comes to rest, shut around a square bar of
+    ``side_m`` held at ``turn_rad`` (1 s of the jaw's servo at its shut command)."""
+    preset = GRIPPER_PRESETS[preset_name]
+    model, open_rad = hand_around_box_bar_model(preset, side_m, side_m, turn_rad)
+    data = mujoco.MjData(model)
+    jaw_q = qpos_index(model, "RARM_JOINT6")
+    data.qpos[jaw_q] = open_rad
+    act = model.actuator("RARM_JOINT6").id
+    data.ctrl[act] = model.actuator_ctrlrange[act, 0]
+    for _ in range(1000):
+        mujoco.mj_step(model, data)
+    return float(data.qpos[jaw_q]) - preset.jaw_stop_rad
+
+
+SQUARE_RUNG_M = 0.0347  # tasks-v0 seed 1008's rungs, near the norms' thickest (35 mm)
+
+
+def test_a_square_bar_lets_the_jaw_shut_only_where_it_fits():
+    """A square bar shut in the firm clamp: at the turns where box_bar_fit_turns says it fits
+    (within 0.1 rad of face-on for a 34.7 mm bar) the jaw reaches its stop; turned 0.25 rad
+    or 0.8 rad (the mount's plan for tasks-v0 seed 1008, whose jaw stopped 0.27 rad open) the
+    bar fills the cavity corner to corner and holds the jaw open. The hrp2_2014 clamp's
+    deeper cavity takes it at any turn."""
+    firm = GRIPPER_PRESETS["firm"]
+    fits = G.box_bar_fit_turns(firm.jaw_stop_rad, SQUARE_RUNG_M, SQUARE_RUNG_M)
+    around_level = [interval for interval in fits if interval[0] <= 0.0 <= interval[1]]
+    assert len(around_level) == 1
+    low, high = around_level[0]
+    assert high == pytest.approx(0.098, abs=0.005) and low == pytest.approx(-high, abs=2e-3)
+    assert G.box_bar_fit_turns(GRIPPER_PRESETS["hrp2_2014"].jaw_stop_rad, SQUARE_RUNG_M,
+                               SQUARE_RUNG_M) is None
+    openings = {turn: shut_jaw_around_box_bar("firm", SQUARE_RUNG_M, turn)
+                for turn in (0.0, high - 0.01, high + 0.05, 0.25, 0.8)}
+    print("firm jaw past its stop [rad] by turn:", {t: round(o, 3) for t, o in openings.items()})
+    for turn in (0.0, high - 0.01):
+        assert openings[turn] < 0.01, f"at {turn:.2f} rad the jaw stopped {openings[turn]:.3f} open"
+    # Beyond, held open by about the bar's excess over the lever (measured from where the
+    # jaw shuts on nothing: its servo presses it 0.02 rad into its soft stop).
+    for turn in (high + 0.05, 0.25, 0.8):
+        _, along = G.box_bar_extent_m(SQUARE_RUNG_M, SQUARE_RUNG_M, turn)
+        depth = G.shut_cavity_size_m(firm.jaw_stop_rad)[1]
+        held_open = openings[turn] - openings[0.0]
+        assert held_open > 0.5 * (along - depth) / G.JAW_LEVER_M, (
+            f"at {turn:.2f} rad the bar ({along * 1e3:.1f} mm in a {depth * 1e3:.1f} mm "
+            f"cavity) held the jaw only {held_open:.3f} rad open")
+    assert openings[0.8] > 0.1  # JAW_CONFIRM_RAD: the expert would not confirm it
+    assert shut_jaw_around_box_bar("hrp2_2014", SQUARE_RUNG_M, 0.8) < 0.01
+
+
 # --- 6. servo protection ----------------------------------------------------------------------
 
 

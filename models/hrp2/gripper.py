@@ -56,6 +56,55 @@ def bar_free_travel_m(jaw_stop_rad: float, bar_size_m: float) -> float:
     the palm to the lip (0 for a bar the cavity does not fit)."""
     return max(CAVITY_BASE_DEPTH / 2 + shut_lip_gap_m(jaw_stop_rad) - bar_size_m, 0.0)
 
+# A rectangular bar fits the shut cavity when it leaves the jaw its stop, with this much [m]
+# to spare across and along it. A square bar turned to fill it corner to corner holds the jaw
+# open (the grasp is not confirmed) or strains the wrist as the jaw presses it into place:
+# the firm clamp turned 0.8 rad on a 34.7 mm square rung stopped its jaw at 0.27 rad (stop
+# 0.04) and its wrist pitch servo switched off (LadderMount-v0, tasks-v0 seed 1008).
+FIT_MARGIN_M = 0.0
+
+
+def shut_cavity_size_m(jaw_stop_rad: float) -> tuple[float, float]:
+    """(across, along) [m]: the shut cavity from wall to wall (hand x) and from the palm to
+    the lip at the jaw's stop ``jaw_stop_rad`` (hand z, the pull direction)."""
+    return 2 * CAVITY_HALF_WIDTH, CAVITY_BASE_DEPTH / 2 + shut_lip_gap_m(jaw_stop_rad)
+
+
+def box_bar_extent_m(depth_m: float, thickness_m: float, turn_rad: float
+                     ) -> tuple[float, float]:
+    """(across, along) [m] the clamp's cavity that a rectangular bar fills (``depth_m``
+    horizontal, ``thickness_m`` vertical, as the ladders' square and flat rungs), the clamp
+    turned ``turn_rad`` about the bar from mouth-level (hand x vertical, its pull direction
+    horizontal)."""
+    c, s = abs(math.cos(turn_rad)), abs(math.sin(turn_rad))
+    return thickness_m * c + depth_m * s, depth_m * c + thickness_m * s
+
+
+def box_bar_fit_turns(jaw_stop_rad: float, depth_m: float, thickness_m: float,
+                      margin_m: float = FIT_MARGIN_M, step_rad: float = 1e-3
+                      ) -> tuple[tuple[float, float], ...] | None:
+    """The clamp's turns [rad] about a rectangular bar (see :func:`box_bar_extent_m`) at which
+    the bar fits its shut cavity with ``margin_m`` to spare: intervals (low, high) within
+    [-pi, pi], found on a ``step_rad`` grid and narrowed by a step at each end (so each holds
+    only turns that fit); empty when none fits, None when every turn fits. A 34.7 mm square
+    bar fits the firm clamp (38 mm from palm to lip) within 0.1 rad of face-on only; the
+    hrp2_2014's (51 mm) takes any norm rung at any turn."""
+    across, along = shut_cavity_size_m(jaw_stop_rad)
+    turns = np.arange(-math.pi, math.pi + step_rad / 2, step_rad)
+    c, s = np.abs(np.cos(turns)), np.abs(np.sin(turns))
+    fits = ((thickness_m * c + depth_m * s <= across - margin_m)
+            & (depth_m * c + thickness_m * s <= along - margin_m))
+    if fits.all():
+        return None
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], fits.astype(int), [0]])))
+    intervals = []
+    for start, stop in zip(edges[::2], edges[1::2]):  # runs of fitting turns [start, stop)
+        low, high = turns[start] + step_rad, turns[stop - 1] - step_rad
+        if low <= high:
+            intervals.append((float(low), float(high)))
+    return tuple(intervals)
+
+
 def check_in_range(field: str, value: float, bounds: tuple[float, float], unit: str) -> None:
     """Raises InvalidRobotOptionError unless ``value`` is finite and within ``bounds``."""
     low, high = bounds
