@@ -301,7 +301,16 @@ class ClimbContext:
         if offset is None:
             offset = raw
         else:
-            offset = offset + min(1.0, self.controller.dt / LIMB_OFFSET_FILTER_S) * (raw - offset)
+            # The servos' sag is an offset to take in, not their lag behind a moving target:
+            # taken in through a standing robot's swing, the lag became a target past the
+            # approach start. (On the ladder too, the climb stopped sooner: tasks-v0, 1.2
+            # rungs on average instead of 1.5.)
+            speed = float(np.linalg.norm(pin.getFrameVelocity(
+                self.robot.model, self.robot.data, self.robot.frame_id(frame),
+                pin.LOCAL_WORLD_ALIGNED).linear))
+            settled = max(0.0, 1.0 - speed / LIMB_OFFSET_MAX_SPEED_M_S) if self.standing else 1.0
+            offset = offset + settled * min(1.0, self.controller.dt / LIMB_OFFSET_FILTER_S) * (
+                raw - offset)
         size = float(np.linalg.norm(offset))
         if size > LIMB_MAX_OFFSET_M:
             offset *= LIMB_MAX_OFFSET_M / size
@@ -813,6 +822,12 @@ HAND_INSERT_TIMEOUT_S = 2.0
 # hand change on the ladder (LadderClimb-v0, 0.60 m) 15-17 cm, the sensed clamp within 1 cm of
 # the real one.
 LIMB_OFFSET_FILTER_S = 0.3
+# ... standing, while the model's frame is at rest, less as it moves, not at all this fast
+# [m/s]: the position servos lag a moving target (LadderMount-v0, tasks-v0 seed 1008: the real
+# clamp 100 mm behind the model's as it swung up to rung 6 at 0.8 m/s; taken in as an offset,
+# the target went 105 mm past the approach start, and the real clamp stopped 60 mm past it,
+# its jaw 12 mm from the rung).
+LIMB_OFFSET_MAX_SPEED_M_S = 0.2
 LIMB_MAX_OFFSET_M = 0.2
 HAND_LOAD_TIMEOUT_S = 1.5  # a clamp shut on the ladder is loaded towards its plan this long
 HAND_OVERSHOOT_M = 0.03  # a clamp's approach target goes this far past its planned placement
