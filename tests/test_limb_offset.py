@@ -8,7 +8,6 @@ the real clamp stopped 60 mm past it, the transfer blocked "51 mm short"."""
 from types import SimpleNamespace
 
 import numpy as np
-import pinocchio as pin
 import pytest
 
 from expert.climbing_states import LIMB_OFFSET_MAX_SPEED_M_S, ClimbContext
