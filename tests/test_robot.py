@@ -353,6 +353,18 @@ def preset_jaw_parameters(preset) -> dict[str, np.ndarray]:
                 actuator_biasprm=model.actuator_biasprm[actuator].copy())
 
 
+def write_jaw_preset(model: mujoco.MjModel, preset) -> None:
+    """Writes ``preset``'s jaw parameters (preset_jaw_parameters) into ``model``'s right jaw."""
+    joint, act = model.joint("RARM_JOINT6").id, model.actuator("RARM_JOINT6").id
+    params = preset_jaw_parameters(preset)
+    model.jnt_range[joint] = params["jnt_range"]
+    model.jnt_actfrcrange[joint] = params["jnt_actfrcrange"]
+    model.actuator_forcerange[act] = params["actuator_forcerange"]
+    model.actuator_ctrlrange[act] = params["actuator_ctrlrange"]
+    model.actuator_gainprm[act] = params["actuator_gainprm"]
+    model.actuator_biasprm[act] = params["actuator_biasprm"]
+
+
 def hand_on_bar_model(preset) -> mujoco.MjModel:
     """The robot's right hand (its MJCF subtree: palm, walls, jaw and the jaw's servo), free and
     weightless, around a fixed bar along world y; the preset written as the environment does."""
@@ -375,14 +387,7 @@ def hand_on_bar_model(preset) -> mujoco.MjModel:
     world.append(hand)
     ET.SubElement(root, "actuator").append(actuator)
     model = mujoco.MjModel.from_xml_string(ET.tostring(root, encoding="unicode"))
-    joint, act = model.joint("RARM_JOINT6").id, model.actuator("RARM_JOINT6").id
-    params = preset_jaw_parameters(preset)
-    model.jnt_range[joint] = params["jnt_range"]
-    model.jnt_actfrcrange[joint] = params["jnt_actfrcrange"]
-    model.actuator_forcerange[act] = params["actuator_forcerange"]
-    model.actuator_ctrlrange[act] = params["actuator_ctrlrange"]
-    model.actuator_gainprm[act] = params["actuator_gainprm"]
-    model.actuator_biasprm[act] = params["actuator_biasprm"]
+    write_jaw_preset(model, preset)
     return model
 
 
@@ -539,14 +544,7 @@ def hand_around_box_bar_model(preset, depth_m: float, thickness_m: float,
     world.append(hand)
     ET.SubElement(root, "actuator").append(actuator)
     model = mujoco.MjModel.from_xml_string(ET.tostring(root, encoding="unicode"))
-    joint, act = model.joint("RARM_JOINT6").id, model.actuator("RARM_JOINT6").id
-    params = preset_jaw_parameters(preset)
-    model.jnt_range[joint] = params["jnt_range"]
-    model.jnt_actfrcrange[joint] = params["jnt_actfrcrange"]
-    model.actuator_forcerange[act] = params["actuator_forcerange"]
-    model.actuator_ctrlrange[act] = params["actuator_ctrlrange"]
-    model.actuator_gainprm[act] = params["actuator_gainprm"]
-    model.actuator_biasprm[act] = params["actuator_biasprm"]
+    write_jaw_preset(model, preset)
     return model, 1.2
 
 
