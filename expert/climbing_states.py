@@ -305,10 +305,12 @@ class ClimbContext:
             # taken in through a standing robot's swing, the lag became a target past the
             # approach start. (On the ladder too, the climb stopped sooner: tasks-v0, 1.2
             # rungs on average instead of 1.5.)
-            speed = float(np.linalg.norm(pin.getFrameVelocity(
-                self.robot.model, self.robot.data, self.robot.frame_id(frame),
-                pin.LOCAL_WORLD_ALIGNED).linear))
-            settled = max(0.0, 1.0 - speed / LIMB_OFFSET_MAX_SPEED_M_S) if self.standing else 1.0
+            settled = 1.0
+            if self.standing:
+                speed = float(np.linalg.norm(pin.getFrameVelocity(
+                    self.robot.model, self.robot.data, self.robot.frame_id(frame),
+                    pin.LOCAL_WORLD_ALIGNED).linear))
+                settled = max(0.0, 1.0 - speed / LIMB_OFFSET_MAX_SPEED_M_S)
             offset = offset + settled * min(1.0, self.controller.dt / LIMB_OFFSET_FILTER_S) * (
                 raw - offset)
         size = float(np.linalg.norm(offset))

@@ -170,8 +170,8 @@ def _bar_excess_in_cavity(ladder: LadderSpec, clamp_rotation: np.ndarray,
         local = corners @ clamp_rotation  # rows: the corners in the clamp's axes
         across = float(np.ptp(local[:, 0]))
         along = float(np.ptp(local[:, 2]))
-    depth = clamp.CAVITY_BASE_DEPTH + clamp.JAW_LEVER_M * np.sin(jaw_stop_rad)
-    return max(across - 2 * clamp.CAVITY_HALF_WIDTH, along - depth, 0.0)
+    cavity_across, cavity_along = clamp.shut_cavity_size_m(jaw_stop_rad)
+    return max(across - cavity_across, along - cavity_along, 0.0)
 
 
 def _touching(plan: Plan, index: int) -> list[tuple[str, str]]:

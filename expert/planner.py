@@ -281,19 +281,18 @@ def held_target(target: ContactTarget, frame_placement: pin.SE3, turn_weight: fl
     low, high, fits = -HELD_TURN_RAD, HELD_TURN_RAD, None
     if target.fit_turns is not None:
         held = turn_about_bar(target, frame_placement.rotation)
-        fit_low, fit_high = nearest_interval(target.fit_turns, held)
-        low, high = max(low, fit_low - held), max(min(high, fit_high - held), 0.0)
-        low = min(low, 0.0)  # where it is held, even a hair outside the fit
+        fit_low, fit_high = min(target.fit_turns, key=lambda i: distance_to_interval(i, held))
+        # Where it is held (0) stays in the range, even a hair outside the fit.
+        low, high = min(max(low, fit_low - held), 0.0), max(min(high, fit_high - held), 0.0)
         fits = ((fit_low - held, fit_high - held),)
     reference = frame_placement.rotation @ normal_to_bar_in_frame(target)
     return replace(target, slide_range=(along, along), turn_range=(low, high),
                    turn_reference=reference, turn_weight=turn_weight, fit_turns=fits)
 
 
-def nearest_interval(intervals: tuple[tuple[float, float], ...], value: float
-                     ) -> tuple[float, float]:
-    """The interval of ``intervals`` (non-empty) that holds ``value``, else the nearest."""
-    return min(intervals, key=lambda i: max(i[0] - value, value - i[1], 0.0))
+def distance_to_interval(interval: tuple[float, float], value: float) -> float:
+    """How far ``value`` lies outside ``interval`` (low, high): 0 inside."""
+    return max(interval[0] - value, value - interval[1], 0.0)
 
 
 def apply_settings(problem: PostureProblem, settings: PlannerSettings) -> PostureProblem:
@@ -436,12 +435,12 @@ class _Context:
             windows = [(max(low, allowed[0]), min(high, allowed[1]))
                        for low, high in target.fit_turns]
             windows = sorted((w for w in windows if w[0] <= w[1]),
-                             key=lambda w: max(w[0] - turn, turn - w[1], 0.0))
+                             key=lambda w: distance_to_interval(w, turn))
             if not windows:
                 raise PlanningError(
                     f"{limb.limb} on {limb.surface}: the {self.ladder.rung_profile} rung fits "
                     f"the clamp at no turn within {allowed[0]:.2f}..{allowed[1]:.2f} rad")
-            if windows[0][0] <= turn <= windows[0][1]:
+            if distance_to_interval(windows[0], turn) == 0.0:
                 self.fit_windows[key] = windows[0]
                 continue
             for window in windows[:FIT_WINDOW_TRIES]:

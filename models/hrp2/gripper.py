@@ -70,13 +70,12 @@ def shut_cavity_size_m(jaw_stop_rad: float) -> tuple[float, float]:
     return 2 * CAVITY_HALF_WIDTH, CAVITY_BASE_DEPTH / 2 + shut_lip_gap_m(jaw_stop_rad)
 
 
-def box_bar_extent_m(depth_m: float, thickness_m: float, turn_rad: float
-                     ) -> tuple[float, float]:
+def box_bar_extent_m(depth_m: float, thickness_m: float, turn_rad):
     """(across, along) [m] the clamp's cavity that a rectangular bar fills (``depth_m``
     horizontal, ``thickness_m`` vertical, as the ladders' square and flat rungs), the clamp
-    turned ``turn_rad`` about the bar from mouth-level (hand x vertical, its pull direction
-    horizontal)."""
-    c, s = abs(math.cos(turn_rad)), abs(math.sin(turn_rad))
+    turned ``turn_rad`` (a float or an array) about the bar from mouth-level (hand x
+    vertical, its pull direction horizontal)."""
+    c, s = np.abs(np.cos(turn_rad)), np.abs(np.sin(turn_rad))
     return thickness_m * c + depth_m * s, depth_m * c + thickness_m * s
 
 
@@ -91,9 +90,8 @@ def box_bar_fit_turns(jaw_stop_rad: float, depth_m: float, thickness_m: float,
     hrp2_2014's (51 mm) takes any norm rung at any turn."""
     across, along = shut_cavity_size_m(jaw_stop_rad)
     turns = np.arange(-math.pi, math.pi + step_rad / 2, step_rad)
-    c, s = np.abs(np.cos(turns)), np.abs(np.sin(turns))
-    fits = ((thickness_m * c + depth_m * s <= across - margin_m)
-            & (depth_m * c + thickness_m * s <= along - margin_m))
+    bar_across, bar_along = box_bar_extent_m(depth_m, thickness_m, turns)
+    fits = (bar_across <= across - margin_m) & (bar_along <= along - margin_m)
     if fits.all():
         return None
     edges = np.flatnonzero(np.diff(np.concatenate([[0], fits.astype(int), [0]])))
