@@ -21,7 +21,7 @@ rad, N, s. Never imports mujoco: the states read the observation's sensors only.
 from __future__ import annotations
 
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import pinocchio as pin
@@ -182,6 +182,9 @@ class ClimbContext:
     # Solves a planned posture again for the contacts where the model holds them (None: the
     # shifts go to the plan's postures).
     online_postures: OnlinePostures | None = None
+    # Solves the posture of a sole's transfer at its waypoints (None: the body goes straight
+    # to the transition's posture while the sole is carried).
+    swing_postures: OnlinePostures | None = None
 
     @classmethod
     def on_planned_stance(cls, controller: Controller, plan: Plan, index: int,
@@ -500,6 +503,24 @@ class ClimbContext:
         result = self.online_postures.posture(planned, held, self.controller.q, unloaded,
                                               clamps_turn=self.sole_on_rungs)
         return result.q.copy() if result.converged else None
+
+    def swing_posture(self, transition: PlannedStance, limb: str, frame: str,
+                      position_world: np.ndarray) -> PlannedStance | None:
+        """``transition`` with its posture solved again (:attr:`swing_postures`) for the
+        carried ``limb``'s ``frame`` at ``position_world`` (the model's target there: its
+        rotation the transition's), the held contacts where the model holds them, from the
+        model's posture; None without ``swing_postures`` or when the solve does not converge
+        (the transition's posture stands)."""
+        if self.swing_postures is None:
+            return None
+        held = {contact.limb: self.frame_placement(contact.frame)
+                for contact in transition.contacts if contact.limb != limb}
+        rotation = next(c.placement_world[:3, :3] for c in transition.contacts
+                        if c.limb == limb)
+        result = self.swing_postures.swing_posture(
+            transition, held, limb, pin.SE3(rotation, np.asarray(position_world, dtype=float)),
+            self.controller.q)
+        return replace(transition, q=result.q.copy()) if result.converged else None
 
     # -- limb tasks ---------------------------------------------------------------------------
     def limb_task(self, limb: str, frame: str) -> tuple[FramePositionTask, FrameOrientationTask]:
@@ -1043,8 +1064,8 @@ class Transfer(TimedState):
         else:
             self.waypoints = hand_waypoints(context.plan.ladder, here, self.target)
         self.rotation_start, self.rotation_end = here.rotation, self.target.placement_world[:3, :3]
-        self.body = ShiftPosture(self.body_posture, duration_s=self.segment_s *
-                                 (len(self.waypoints) - 1), settle_s=0.0)
+        self.body_schedule = self._body_schedule(context, sensed)
+        self.body = self.body_schedule.pop(0)[1]
         self.body.start(context, sensed)
         self.position = position
         self.orientation = orientation
@@ -1058,6 +1079,30 @@ class Transfer(TimedState):
             self.gate_x = float(self.waypoints[1][0]) + FOOT_GATE_TOLERANCE_M
         self.held_s = 0.0
 
+    def _body_schedule(self, context: ClimbContext, sensed: dict
+                       ) -> list[tuple[int, ShiftPosture]]:
+        """The core tasks' ramps along the path, (first segment, shift) each: a sole's to its
+        swing posture at each inner waypoint that has one (:meth:`ClimbContext.
+        swing_posture`), then to the transition's posture; a clamp's (or a sole's without
+        swing postures) straight to the transition's over the whole path."""
+        segments = len(self.waypoints) - 1
+        schedule: list[tuple[int, ShiftPosture]] = []
+        first = 0
+        if self.limb.endswith("foot"):
+            for k in range(1, segments):
+                goal = context.model_target(self.limb, self.target.frame, self.waypoints[k],
+                                            sensed)
+                swing = context.swing_posture(self.body_posture, self.limb, self.target.frame,
+                                              goal)
+                if swing is not None:
+                    schedule.append((first, ShiftPosture(
+                        swing, duration_s=self.segment_s * (k - first), settle_s=0.0,
+                        name=f"swing_{self.limb}_{k}")))
+                    first = k
+        schedule.append((first, ShiftPosture(self.body_posture, settle_s=0.0,
+                                             duration_s=self.segment_s * (segments - first))))
+        return schedule
+
     def run(self, context: ClimbContext, sensed: dict) -> bool:
         self.tick(context)
         lost = self.loss_watch.update(context, sensed)
@@ -1068,10 +1113,13 @@ class Transfer(TimedState):
             self._output = (f"grasp_lost: {lost} jaw at "
                             f"{sensed_jaw_rad(context, sensed, lost):.2f} rad")
             return True
-        self.body.run(context, sensed)
         segments = len(self.waypoints) - 1
         frame = self.target.frame
         progress = min((self.elapsed_s - self.held_s) / self.segment_s, segments)
+        if self.body_schedule and progress >= self.body_schedule[0][0]:
+            self.body = self.body_schedule.pop(0)[1]  # the next ramp, from where the body is
+            self.body.start(context, sensed)
+        self.body.run(context, sensed)
         if self.gate_x is not None and progress > 1.0:
             ahead = context.sensed_frame_position(frame, sensed)[0] - self.gate_x
             if ahead <= 0.0:

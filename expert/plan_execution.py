@@ -47,17 +47,21 @@ class PlanExecution:
         grasp_retries: retries of one grasp before giving up.
         online_postures: solves each shift's planned posture again for the contacts where
             the controller holds them (None: the shifts go to the plan's postures).
+        swing_postures: solves the posture of a sole's transfer at its waypoints (None: the
+            body goes straight to the plan's posture while the sole is carried).
     """
 
     def __init__(self, plan: Plan, start: int, stop: int, observation: np.ndarray,
                  controller: Controller | None = None, grasp_retries: int = 2,
-                 online_postures: OnlinePostures | None = None) -> None:
+                 online_postures: OnlinePostures | None = None,
+                 swing_postures: OnlinePostures | None = None) -> None:
         if not 0 <= start < stop < len(plan.stances):
             raise ControllerError(f"plan execution from stance {start} to {stop}: the plan "
                                   f"has stances 0 to {len(plan.stances) - 1}, start < stop")
         self.controller = controller or Controller()
         self.context = ClimbContext.on_planned_stance(self.controller, plan, start, observation)
         self.context.online_postures = online_postures
+        self.context.swing_postures = swing_postures
         self.queue: deque[State] = deque(state for index in range(start + 1, stop + 1)
                                          for state in change_states(plan, index))
         self.failure = ""

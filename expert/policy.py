@@ -94,6 +94,10 @@ class ExpertConfig:
             plan's. On the default climb's first hand change it halves the model's distance
             from its targets (rms 0.22 to 0.12 rad), but it has not raised the success rate
             yet (see the README).
+        swing_postures: while a sole is carried, the body goes first to the posture of the
+            change solved on-line with the sole at its path's waypoints
+            (:meth:`expert.online_postures.OnlinePostures.swing_posture`), then to the
+            plan's; False: straight to the plan's.
     """
 
     direction: str = "up"
@@ -102,11 +106,17 @@ class ExpertConfig:
     planner: PlannerSettings = field(default_factory=_climbing_planner)
     plan_in_fresh_process: bool = True
     replan_online: bool = False
+    swing_postures: bool = True
 
     def __post_init__(self) -> None:
         if self.direction not in ALLOWED_DIRECTIONS:
             raise ControllerError(f"expert direction {self.direction!r}; allowed: "
                                   f"{ALLOWED_DIRECTIONS}")
+
+
+# ExpertConfig's fields that shape how a plan is run, not the plan: left out of the plans' keys
+# (PlanCache.key), so that one plan serves every way of running it.
+EXECUTION_ONLY_FIELDS = ("replan_online", "swing_postures")
 
 
 # Every registered id (ladder_env.ENV_IDS); the target rung comes from the environment's task.
@@ -151,9 +161,11 @@ class PlanCache:
             config: ExpertConfig, start: LocatedStance | None = None) -> str:
         """The plan's key; ``start``: where a plan that starts on the ladder (the descent)
         starts, its stance and posture (to 1e-6 m and rad) part of the key."""
+        planning = {name: value for name, value in dataclasses.asdict(config).items()
+                    if name not in EXECUTION_ONLY_FIELDS}
         description = dict(ladder=ladder.to_dict(), jaw_stop_rad=float(jaw_stop_rad),
-                           target_rung=int(target_rung),
-                           config=dataclasses.asdict(config), revision=PLAN_REVISION)
+                           target_rung=int(target_rung), config=planning,
+                           revision=PLAN_REVISION)
         if start is not None:
             description["start"] = dict(stance=start.stance.to_list(),
                                         q=np.round(start.q, 6).tolist())
@@ -319,10 +331,14 @@ class ExpertPolicy:
         start = (self.locate_start(ladder, observation, controller)
                  if self.config.direction == "down" else None)
         self.plan = self.plan_for(ladder, start)
-        online = (OnlinePostures(self.plan.ladder, self.jaw_stop_rad, self.config.planner,
-                                 self._robot) if self.config.replan_online else None)
-        self.execution = PlanExecution(self.plan, 0, len(self.plan.stances) - 1, observation,
-                                       controller=controller, online_postures=online)
+        online = None
+        if self.config.replan_online or self.config.swing_postures:
+            online = OnlinePostures(self.plan.ladder, self.jaw_stop_rad, self.config.planner,
+                                    self._robot)
+        self.execution = PlanExecution(
+            self.plan, 0, len(self.plan.stances) - 1, observation, controller=controller,
+            online_postures=online if self.config.replan_online else None,
+            swing_postures=online if self.config.swing_postures else None)
 
     def act(self, observation: np.ndarray) -> np.ndarray:
         """The action for ``observation`` (float32, in the environment's action space)."""

@@ -100,6 +100,18 @@ def test_a_plan_cached_by_an_older_planner_revision_is_not_reused(tmp_path, monk
     assert newer != key
     assert PlanCache(tmp_path).get(newer) is None
 
+def test_one_plan_serves_every_way_of_running_it_but_not_another_planner():
+    ladder = ladder_preset("iso14122")
+    config = expert_config("LadderClimb-v0")
+    key = PlanCache.key(ladder, 0.3, 1, config)
+    for running in (dict(replan_online=True), dict(swing_postures=False)):
+        assert PlanCache.key(ladder, 0.3, 1, dataclasses.replace(config, **running)) == key
+    other = dataclasses.replace(config, planner=dataclasses.replace(
+        config.planner, max_total_iterations=25))
+    assert PlanCache.key(ladder, 0.3, 1, other) != key
+    assert PlanCache.key(ladder, 0.3, 1, dataclasses.replace(config, direction="down")) != key
+
+
 def test_a_ladder_the_planner_could_not_do_fails_at_once_from_the_cache(tmp_path, monkeypatch):
     env = gym.make("LadderMount-v0", gripper="firm")
     default = expert_config("LadderMount-v0")
