@@ -123,7 +123,10 @@ EXECUTION_ONLY_FIELDS = ("replan_online", "swing_postures")
 EXPERT_CONFIGS: dict[str, ExpertConfig] = {
     "LadderClimb-v0": ExpertConfig(),
     "LadderMount-v0": ExpertConfig(),
-    "LadderDescend-v0": ExpertConfig(direction="down"),
+    # With swing postures the descent's first step (the lower sole up beside the other) ends
+    # in a body from which the left hand's unload timed out 238 N off at 27.1 s (firm, seed 0;
+    # without them the first rung down is made by 48.2 s).
+    "LadderDescend-v0": ExpertConfig(direction="down", swing_postures=False),
     "LadderToScaffold-v0": ExpertConfig(to_landing=True),
     "InclinedLadderClimb-v0": ExpertConfig(to_landing=True),
 }
