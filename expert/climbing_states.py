@@ -504,10 +504,10 @@ class ClimbContext:
                                               clamps_turn=self.sole_on_rungs)
         return result.q.copy() if result.converged else None
 
-    def swing_posture(self, transition: PlannedStance, limb: str, frame: str,
+    def swing_posture(self, transition: PlannedStance, limb: str,
                       position_world: np.ndarray) -> PlannedStance | None:
         """``transition`` with its posture solved again (:attr:`swing_postures`) for the
-        carried ``limb``'s ``frame`` at ``position_world`` (the model's target there: its
+        carried ``limb``'s contact frame at ``position_world`` (the model's target there: its
         rotation the transition's), the held contacts where the model holds them, from the
         model's posture; None without ``swing_postures`` or when the solve does not converge
         (the transition's posture stands)."""
@@ -1092,8 +1092,7 @@ class Transfer(TimedState):
             for k in range(1, segments):
                 goal = context.model_target(self.limb, self.target.frame, self.waypoints[k],
                                             sensed)
-                swing = context.swing_posture(self.body_posture, self.limb, self.target.frame,
-                                              goal)
+                swing = context.swing_posture(self.body_posture, self.limb, goal)
                 if swing is not None:
                     schedule.append((first, ShiftPosture(
                         swing, duration_s=self.segment_s * (k - first), settle_s=0.0,
