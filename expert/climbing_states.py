@@ -316,13 +316,21 @@ class ClimbContext:
                 settled = max(0.0, 1.0 - speed / LIMB_OFFSET_MAX_SPEED_M_S)
             offset = offset + settled * min(1.0, self.controller.dt / LIMB_OFFSET_FILTER_S) * (
                 raw - offset)
-        size = float(np.linalg.norm(offset))
-        if size > LIMB_MAX_OFFSET_M:
-            offset *= LIMB_MAX_OFFSET_M / size
+        offset = _bounded_offset(offset)
         self.sensed_offsets[limb] = offset
         # Collision avoidance keeps the real clamp or sole off the ladder, not the model's.
         self.collision.geometry.set_sensed_shift(self._frame_joint(frame), -offset)
         return np.asarray(world_point, dtype=float) + offset
+
+    def limb_offset(self, limb: str, frame: str, sensed: dict) -> np.ndarray:
+        """(3,) the offset [m, world] :meth:`model_target` adds for ``limb`` now, its filter
+        left as it is: the filtered one, or before the limb's first target the whole sensed
+        one (bounded the same)."""
+        offset = self.sensed_offsets.get(limb)
+        if offset is None:
+            offset = _bounded_offset(self.frame_placement(frame).translation
+                                     - self.sensed_frame_position(frame, sensed))
+        return offset
 
     def _frame_joint(self, frame: str) -> int:
         return int(self.robot.model.frames[self.robot.frame_id(frame)].parentJoint)
@@ -547,6 +555,13 @@ class ClimbContext:
             self.collision.geometry.set_sensed_shift(self._frame_joint(tasks[0].frame), None)
             self.controller.remove_task(f"{limb}_position")
             self.controller.remove_task(f"{limb}_orientation")
+
+
+def _bounded_offset(offset: np.ndarray) -> np.ndarray:
+    """``offset`` scaled down to LIMB_MAX_OFFSET_M if longer (a wrong estimate cannot run the
+    limb away)."""
+    size = float(np.linalg.norm(offset))
+    return offset * (LIMB_MAX_OFFSET_M / size) if size > LIMB_MAX_OFFSET_M else offset
 
 
 def limb_chain(limb: str) -> np.ndarray:
@@ -1089,10 +1104,11 @@ class Transfer(TimedState):
         schedule: list[tuple[int, ShiftPosture]] = []
         first = 0
         if self.limb.endswith("foot"):
+            # The model's targets there, as the offset is now (run's model_target moves it).
+            offset = context.limb_offset(self.limb, self.target.frame, sensed)
             for k in range(1, segments):
-                goal = context.model_target(self.limb, self.target.frame, self.waypoints[k],
-                                            sensed)
-                swing = context.swing_posture(self.body_posture, self.limb, goal)
+                swing = context.swing_posture(self.body_posture, self.limb,
+                                              self.waypoints[k] + offset)
                 if swing is not None:
                     schedule.append((first, ShiftPosture(
                         swing, duration_s=self.segment_s * (k - first), settle_s=0.0,

@@ -19,8 +19,8 @@ unloaded and clear of the whole ladder. The body's core tasks then go there firs
 to the posture with the limb on its new surface: on LadderClimb-v0 (firm, tasks-v0 seed 1009)
 the whole-body QP, ramping to the latter while the sole rose behind its next rung, ran both
 hip rolls into their limits and the sole 85 mm outside its path onto the stringer; the same
-transition solved with the sole at those waypoints converges in 10-12 iterations, the hips
-clear of their limits. Never imports mujoco.
+transition solved with the sole at those waypoints converges in 10-24 iterations (0.3-0.7
+s, in the tick the transfer starts), the hip roll off its limit. Never imports mujoco.
 """
 
 from __future__ import annotations
@@ -33,7 +33,12 @@ import pinocchio as pin
 from expert.collision_geometry import CollisionGeometry
 from expert.plan import PlannedStance
 from expert.planner import PlannerSettings, apply_settings, held_target
-from expert.posture_generator import ContactTarget, PostureResult, generate_posture
+from expert.posture_generator import (
+    ContactTarget,
+    PostureProblem,
+    PostureResult,
+    generate_posture,
+)
 from expert.robot_model import RobotModel
 from expert.stance_problem import clearance_pairs, stance_problem
 from expert.stances import Stance
@@ -75,35 +80,24 @@ class OnlinePostures:
             ControllerError: a contact of ``planned`` missing from ``held``.
         """
         stance = planned.stance
-        missing = [c.limb for c in stance.contacts if c.limb not in held]
-        if missing:
-            raise ControllerError(f"on-line posture of {stance}: no held placement for "
-                                  f"{missing}; held: {sorted(held)}")
-        problem = apply_settings(
-            stance_problem(self.robot, self.collision, self.ladder, stance, self.jaw_stop_rad,
-                           self.settings.weights, q_ref=np.asarray(planned.q, dtype=float)),
-            self.settings)
-        problem.max_iterations = ONLINE_MAX_ITERATIONS
+        _check_held(stance, held)
+        problem = self._problem(stance, planned.q)
         for index, limb in enumerate(stance.contacts):
-            target = problem.contacts[index]
-            if clamps_turn or target.contact.kind != "clamp_on_bar":
-                target = held_target(target, held[limb.limb], problem.weights.held_turn)
-            else:
-                target = ContactTarget(target.contact, "fixed", held[limb.limb])
+            target = self._held(problem, index, held[limb.limb], clamps_turn)
             if limb.limb == unloaded:
                 target = replace(target, carries_force=False)
             problem.contacts[index] = target
         return generate_posture(problem, np.asarray(q_init, dtype=float))
 
     def swing_posture(self, transition: PlannedStance, held: dict[str, pin.SE3], limb: str,
-                      placement: pin.SE3, q_init: np.ndarray, clamps_turn: bool = True,
-                      max_iterations: int = ONLINE_MAX_ITERATIONS) -> PostureResult:
+                      placement: pin.SE3, q_init: np.ndarray) -> PostureResult:
         """The posture of ``transition`` (the plan's posture of a change, ``limb`` on its new
         surface but unloaded) with ``limb``'s contact frame fixed at ``placement`` (world; a
         waypoint of its transfer) instead, carrying no force and kept clear of every ladder
-        shape, the other contacts fixed at ``held[limb]`` as in :meth:`posture` (held clamps
-        fixed too: the wrist torque control turns them only on the shifts), the posture drawn
-        to ``transition.q``; solved from ``q_init``.
+        shape, the other contacts held at ``held[limb]`` as in :meth:`posture` (a held clamp
+        free to turn about its bar: fixed, the solve did not converge in 60 iterations, 3.6-4.1
+        s, on tasks-v0's seed 1009), the posture drawn to ``transition.q``; solved from
+        ``q_init``.
 
         Raises:
             ControllerError: ``limb`` not in ``transition``, or another contact missing from
@@ -112,25 +106,42 @@ class OnlinePostures:
         stance = transition.stance
         if stance.surface(limb) is None:
             raise ControllerError(f"swing posture of {limb}: not in {stance}")
-        others = [c for c in stance.contacts if c.limb != limb]
-        missing = [c.limb for c in others if c.limb not in held]
-        if missing:
-            raise ControllerError(f"swing posture of {stance}: no held placement for "
-                                  f"{missing}; held: {sorted(held)}")
+        others = Stance(tuple(c for c in stance.contacts if c.limb != limb))
+        _check_held(others, held)
+        problem = self._problem(stance, transition.q)
+        # The carried limb's geoms against every ladder shape, its new surface included.
+        problem.clearance_pairs = clearance_pairs(self.collision, others)
+        for index, contact in enumerate(stance.contacts):
+            problem.contacts[index] = (
+                ContactTarget(problem.contacts[index].contact, "fixed", placement,
+                              carries_force=False) if contact.limb == limb
+                else self._held(problem, index, held[contact.limb], clamps_turn=True))
+        return generate_posture(problem, np.asarray(q_init, dtype=float))
+
+    def _problem(self, stance: Stance, q_ref: np.ndarray) -> PostureProblem:
+        """``stance``'s posture problem drawn to ``q_ref``, as the planner solves it, with
+        ONLINE_MAX_ITERATIONS."""
         problem = apply_settings(
             stance_problem(self.robot, self.collision, self.ladder, stance, self.jaw_stop_rad,
-                           self.settings.weights, q_ref=np.asarray(transition.q, dtype=float)),
+                           self.settings.weights, q_ref=np.asarray(q_ref, dtype=float)),
             self.settings)
-        problem.max_iterations = max_iterations
-        # The carried limb's geoms against every ladder shape, its new surface included.
-        problem.clearance_pairs = clearance_pairs(self.collision, Stance(tuple(others)))
-        for index, contact in enumerate(stance.contacts):
-            target = problem.contacts[index]
-            if contact.limb == limb:
-                target = ContactTarget(target.contact, "fixed", placement, carries_force=False)
-            elif clamps_turn or target.contact.kind != "clamp_on_bar":
-                target = held_target(target, held[contact.limb], problem.weights.held_turn)
-            else:
-                target = ContactTarget(target.contact, "fixed", held[contact.limb])
-            problem.contacts[index] = target
-        return generate_posture(problem, np.asarray(q_init, dtype=float))
+        problem.max_iterations = ONLINE_MAX_ITERATIONS
+        return problem
+
+    @staticmethod
+    def _held(problem: PostureProblem, index: int, placement: pin.SE3, clamps_turn: bool
+              ) -> ContactTarget:
+        """Contact ``index`` of ``problem`` held at ``placement``: a clamp free to turn about
+        its bar when ``clamps_turn`` (:func:`expert.planner.held_target`), else fixed."""
+        target = problem.contacts[index]
+        if clamps_turn or target.contact.kind != "clamp_on_bar":
+            return held_target(target, placement, problem.weights.held_turn)
+        return ContactTarget(target.contact, "fixed", placement)
+
+
+def _check_held(stance: Stance, held: dict[str, pin.SE3]) -> None:
+    """Raises ControllerError naming ``stance``'s contacts missing from ``held``."""
+    missing = [c.limb for c in stance.contacts if c.limb not in held]
+    if missing:
+        raise ControllerError(f"on-line posture of {stance}: no held placement for "
+                              f"{missing}; held: {sorted(held)}")
