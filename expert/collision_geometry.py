@@ -13,7 +13,9 @@ Ladder: the same shapes the MuJoCo scene builds (``models.ladder``): a round run
 along y whose end caps touch the stringers' inner faces, a square/flat rung an axis-aligned box,
 each stringer a box along the incline, the landing a box. Names: ``rung_1`` ... ``rung_n``,
 ``left_stringer``, ``right_stringer``, ``landing`` (if any). The landing's guard rails, the cage
-and the handrails are not modelled.
+and the handrails are not modelled. With ``floor=True`` the floor is a shape too, ``floor``, the
+half-space below z = 0 (the planner keeps a free sole out of it; the controller leaves the
+floor to its contacts).
 
 Distances: :meth:`CollisionGeometry.distance` gives, for a robot geom and a second geom (ladder
 or robot) at the placements of ``robot.data`` (``robot.update`` must have run), the signed
@@ -39,6 +41,7 @@ from models.hrp2 import (
     pinocchio_model,
 )
 from models.ladder_spec import (
+    FLOOR,
     LANDING,
     LEFT_STRINGER,
     RIGHT_STRINGER,
@@ -105,9 +108,13 @@ def _axis_box(name, half_sizes, center, rotation=None) -> LadderShape:
     return LadderShape(name, coal.Box(*sizes), pin.SE3(rotation, np.asarray(center, float)))
 
 
-def ladder_shapes(spec: LadderSpec) -> dict[str, LadderShape]:
-    """The ladder's collision shapes by name (world placements), matching ``models.ladder``."""
+def ladder_shapes(spec: LadderSpec, floor: bool = False) -> dict[str, LadderShape]:
+    """The ladder's collision shapes by name (world placements), matching ``models.ladder``;
+    with ``floor``, also the floor, ``floor``: the half-space z <= 0."""
     shapes: dict[str, LadderShape] = {}
+    if floor:
+        shapes[FLOOR] = LadderShape(FLOOR, coal.Halfspace(np.array([0.0, 0.0, 1.0]), 0.0),
+                                    pin.SE3.Identity())
     for i in range(1, spec.n_rungs + 1):
         name = f"{RUNG_PREFIX}{i}"
         center = spec.rung_center(i)
@@ -147,10 +154,11 @@ class CollisionGeometry:
         ladder: the ladder, or None for the robot alone (self-collision pairs only).
         robot_model: the controller's ``pin.Model`` (``RobotModel.model``) to check the joint
             structure against; None skips the check.
+        floor: the floor is a shape too (``floor``, the half-space z <= 0; needs a ladder).
     """
 
-    def __init__(self, ladder: LadderSpec | None = None, robot_model: pin.Model | None = None
-                 ) -> None:
+    def __init__(self, ladder: LadderSpec | None = None, robot_model: pin.Model | None = None,
+                 floor: bool = False) -> None:
         model, self.geometry_model, full, full_geometry = _robot_geometries()
         self.model = model  # the reduced model the geoms hang on (same joints as RobotModel's)
         if robot_model is not None:
@@ -172,7 +180,7 @@ class CollisionGeometry:
                                     for n in GRIPPER_JOINTS])  # fully open until told
         self.set_jaw_angles(self.jaw_angles)
         self.ladder = ladder
-        self.ladder_shapes = ladder_shapes(ladder) if ladder is not None else {}
+        self.ladder_shapes = ladder_shapes(ladder, floor) if ladder is not None else {}
         self._request = coal.DistanceRequest()
         self._request.enable_signed_distance = True
         self._ladder_transforms = {name: s.transform for name, s in self.ladder_shapes.items()}
@@ -185,7 +193,10 @@ class CollisionGeometry:
         # Per reduced-model joint, a world translation [m] of its geoms: where the real
         # robot's are, off the model's (set_sensed_shift).
         self._sensed_shifts: dict[int, np.ndarray] = {}
-        capsules = [_bounding_capsule(shape) for shape in self.ladder_shapes.values()]
+        # The floor has no bounding capsule: its bound is the robot capsules' height.
+        self._floor_column = self.ladder_index.get(FLOOR)
+        capsules = [_bounding_capsule(shape) if name != FLOOR else (np.zeros(3), np.zeros(3), 0.0)
+                    for name, shape in self.ladder_shapes.items()]
         self._ladder_capsules = (np.array([c[0] for c in capsules]).reshape(-1, 3),
                                  np.array([c[1] for c in capsules]).reshape(-1, 3),
                                  np.array([c[2] for c in capsules]))
@@ -271,7 +282,10 @@ class CollisionGeometry:
                 + translations[:, None, :])
         starts, stops, radii = self._ladder_capsules
         gaps = _segment_distances(ends[:, 0], ends[:, 1], starts, stops)
-        return gaps - self._capsule_radii[:, None] - radii[None, :]
+        bounds = gaps - self._capsule_radii[:, None] - radii[None, :]
+        if self._floor_column is not None:  # the capsule's lowest point above z = 0
+            bounds[:, self._floor_column] = ends[:, :, 2].min(axis=1) - self._capsule_radii
+        return bounds
 
     # -- names --------------------------------------------------------------------------------
     @property
@@ -345,6 +359,29 @@ class CollisionGeometry:
                                  self._request, result)
         return PairDistance(float(distance), np.array(point, dtype=float),
                             result.getNearestPoint1(), _unit(result.normal))
+
+    def floor_points(self, data: pin.Data, name: str) -> np.ndarray:
+        """(k, 3) [m, world] points of robot geom ``name`` (a box, capsule or sphere) whose
+        lowest height is its distance from the floor: a box's corners, the bottom of a
+        capsule's or sphere's end balls. Each is a point of the geom's body, so one row per
+        point keeps a geom lying flat on the floor a set of smooth rows, where a single
+        closest point would jump between its corners."""
+        obj = self.geometry_model.geometryObjects[self.robot_geometry_index[name]]
+        placement = self._joint_placement(data, obj.parentJoint) * obj.placement
+        shape = obj.geometry
+        if isinstance(shape, coal.Box):
+            half = np.asarray(shape.halfSide, dtype=float)
+            signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)])
+            return (signs * half) @ placement.rotation.T + placement.translation
+        if isinstance(shape, coal.Capsule):
+            ends = np.array([[0.0, 0.0, -shape.halfLength], [0.0, 0.0, shape.halfLength]])
+        elif isinstance(shape, coal.Sphere):
+            ends = np.zeros((1, 3))
+        else:
+            raise ControllerError(f"floor_points: {name!r} is a {type(shape).__name__}; boxes, "
+                                  "capsules and spheres only")
+        centres = ends @ placement.rotation.T + placement.translation
+        return centres - np.array([0.0, 0.0, float(shape.radius)])
 
     def extreme_points_local(self, data: pin.Data, first: str, second: str,
                              closest: PairDistance, tilt_rad: float = 0.1) -> list[np.ndarray]:

@@ -64,7 +64,7 @@ class OnlinePostures:
                  robot: RobotModel | None = None) -> None:
         self.ladder, self.jaw_stop_rad, self.settings = ladder, jaw_stop_rad, settings
         self.robot = robot or RobotModel.load()
-        self.collision = CollisionGeometry(ladder, self.robot.model)
+        self.collision = CollisionGeometry(ladder, self.robot.model, floor=True)
         self.collision.set_jaw_angles([jaw_stop_rad, jaw_stop_rad])
 
     def posture(self, planned: PlannedStance, held: dict[str, pin.SE3], q_init: np.ndarray,

@@ -16,8 +16,9 @@ checks are named "transition:..."), at its posture q and its point forces:
 * friction cones: each point force in its exact Coulomb cone (the planner's linearized cones
   lie inside it);
 * collision margins: every robot geom at least ``margin_m`` (less ``distance_tol_m``) from
-  every ladder shape (a sole from a stringer ``sole_stringer_margin_m``), but a contact's own
-  geoms from the surface it touches;
+  every ladder shape and the floor (a sole from a stringer ``sole_stringer_margin_m``), but a
+  contact's own geoms from the surface it touches; a sole of a neighbouring stance's contact,
+  free in this posture, may rest on its surface but not sink into it;
 * consecutive postures (stance i - 1, the transition into stance i, stance i): a contact both
   share is at the same placement in both (on a round rung it may turn about the rung).
 
@@ -175,23 +176,30 @@ def _bar_excess_in_cavity(ladder: LadderSpec, clamp_rotation: np.ndarray,
 
 
 def _touching(plan: Plan, index: int) -> list[tuple[str, str]]:
-    """The (limb, surface) pairs of stance ``index`` and of its neighbours: a contact just
+    """The (limb, surface) pairs of the neighbours of stance ``index``: a contact just
     removed leaves from its surface, one about to be added goes down to it (a plan read
     backwards, the descent, swaps the two)."""
     touching = []
-    for neighbour in (index - 1, index, index + 1):
+    for neighbour in (index - 1, index + 1):
         if 0 <= neighbour < len(plan.stances):
             touching += [(c.limb, c.surface) for c in plan.stances[neighbour].contacts]
     return touching
 
 
-def _clearance_pairs(collision: CollisionGeometry, touching: list[tuple[str, str]]):
-    """The pairs to keep apart: not a touching contact's own geoms against its surface."""
+def _clearance_pairs(collision: CollisionGeometry, held: list[tuple[str, str]],
+                     touching: list[tuple[str, str]]) -> list[tuple[str, str, bool]]:
+    """The pairs to keep apart, (robot geom, shape, resting): not a held contact's own geoms
+    against its surface; a neighbour's clamp's own geoms not against its surface either, a
+    neighbour's sole's with ``resting`` (it may rest on its surface, not sink into it)."""
     own: dict[str, set[str]] = {}
-    for limb, surface in touching:
-        kind = "hand" if limb.endswith("hand") else "foot"
-        own.setdefault(surface, set()).update(g.format(s=limb[0]) for g in _OWN_GEOMS[kind])
-    return [(r, s) for r in collision.robot_names for s in collision.ladder_names
+    resting: dict[str, set[str]] = {}
+    for limb, surface in held + touching:
+        foot = limb.endswith("foot")
+        kept = resting if foot and (limb, surface) not in held else own
+        kept.setdefault(surface, set()).update(
+            g.format(s=limb[0]) for g in _OWN_GEOMS["foot" if foot else "hand"])
+    return [(r, s, r in resting.get(s, ()) and r not in own.get(s, ()))
+            for r in collision.robot_names for s in collision.ladder_names
             if r not in own.get(s, ())]
 
 
@@ -273,10 +281,11 @@ def _check_posture(robot: RobotModel, collision: CollisionGeometry, plan: Plan,
     effort = model.effortLimit[6:]
     record("torque_over_limit_nm", float(np.max(np.abs(tau[6:]) - effort)), 1e-6)
 
-    for robot_geom, ladder_geom in _clearance_pairs(collision, touching):
+    held = [(c.limb, c.surface) for c in planned.contacts]
+    for robot_geom, ladder_geom, resting in _clearance_pairs(collision, held, touching):
         distance = collision.distance(data, robot_geom, ladder_geom).distance
-        margin = (tol.sole_stringer_margin_m if is_sole_stringer_pair(robot_geom, ladder_geom)
-                  else tol.margin_m)
+        margin = (0.0 if resting else tol.sole_stringer_margin_m
+                  if is_sole_stringer_pair(robot_geom, ladder_geom) else tol.margin_m)
         record("clearance_deficit_m", margin - distance, tol.distance_m,
                f"{robot_geom} - {ladder_geom}")
     return worst, failures
@@ -346,7 +355,7 @@ def check_plan(plan: Plan, robot: RobotModel | None = None, *, position_tol_m: f
             ``margin_m`` (the planner's, less than a sole's edge margin on its rung).
     """
     robot = robot or RobotModel.load()
-    collision = CollisionGeometry(plan.ladder, robot.model)
+    collision = CollisionGeometry(plan.ladder, robot.model, floor=True)
     collision.set_jaw_angles([plan.jaw_stop_rad, plan.jaw_stop_rad])
     tol = _Tolerances(position_tol_m, angle_tol_rad, equilibrium_tol, margin_m,
                       distance_tol_m, force_tol_n, sole_stringer_margin_m)

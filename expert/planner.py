@@ -315,7 +315,7 @@ class _Context:
         self.strategy = settings.strategies[0]
         self.robot = robot or RobotModel.load()
         check_joint_torque_fractions(self.robot, settings.joint_torque_fractions, PlanningError)
-        self.collision = CollisionGeometry(ladder, self.robot.model)
+        self.collision = CollisionGeometry(ladder, self.robot.model, floor=True)
         self.collision.set_jaw_angles([jaw_stop_rad, jaw_stop_rad])
         model = self.robot.model
         self.reference_joints = {model.idx_qs[model.getJointId(name)]: value

@@ -44,8 +44,10 @@ EXPERT_PLANNING_BUDGET = 5000  # SQP iterations per plan
 # held clamp's turn about its bar costs PostureWeights.held_turn; 4: a sole keeps
 # expert.stance_problem.SOLE_STRINGER_CLEARANCE_M from the stringers; 5: the hands grasp, from
 # the floor, a rung both clamps reach, expert.planner._grasp_rung_from_the_floor; 6: a clamp
-# on a square or flat rung turns only where the rung fits its cavity, ContactTarget.fit_turns).
-PLAN_REVISION = 6
+# on a square or flat rung turns only where the rung fits its cavity, ContactTarget.fit_turns;
+# 7: the floor is a shape the postures keep clear of, a lifted sole rests on its surface at
+# most, expert.stance_problem.clearance_pairs).
+PLAN_REVISION = 7
 STANDING_COM_CENTERING = 1000.0  # per m^2 (the planner's default: 100)
 # per rad^2 of a held clamp's turn about its bar (the planner's default: 0, free within
 # planner.HELD_TURN_RAD). Free, the posture generator swung the mount's left clamp 1 rad and

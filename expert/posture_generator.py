@@ -33,7 +33,9 @@ proxsuite QP in x = (dq [tangent, nv], lambda [N]):
   LOCAL frame -- exactly our model, whose cone edges are fixed in the contact frames. (The
   neglected term is the product dq x (lambda - lambda_k).)
 * clearances: d + n^T J_p dq >= margin, with coal's signed distance d, its normal n (ladder to
-  robot) and J_p the Jacobian of the robot witness point;
+  robot) and J_p the Jacobian of the robot witness point; against the floor, one row
+  z_p + e_z^T J_p dq >= margin per lowest point p of the geom
+  (:meth:`CollisionGeometry.floor_points`);
 * bounds: joint limits and a step limit on dq; lambda >= 0.
 
 Convergence: every residual (contacts [m, rad], free-flyer equilibrium [N, N m], torque-limit
@@ -57,6 +59,7 @@ from expert.contacts import Contact
 from expert.robot_model import RobotModel
 from models.errors import ControllerError
 from models.hrp2 import gripper as clamp
+from models.ladder_spec import FLOOR
 
 __all__ = [
     "CONTACT_MODELS",
@@ -531,6 +534,18 @@ def _clearance_rows(problem: PostureProblem, activation_m: float) -> tuple[_Rows
         i = collision.robot_geometry_index[pair.robot_geom]
         if j is not None and bounds[i, j] > pair.margin_m + activation_m:
             deficits.append(0.0)  # farther than the bound: no row, no deficit
+            continue
+        if pair.other_geom == FLOOR:  # a row per lowest point (floor_points)
+            joint = collision.parent_joint(pair.robot_geom)
+            jacobian = pin.getJointJacobian(robot.model, robot.data, joint,
+                                            pin.LOCAL_WORLD_ALIGNED)
+            points = collision.floor_points(robot.data, pair.robot_geom)
+            deficits.append(max(pair.margin_m - float(points[:, 2].min()), 0.0))
+            for point in points[points[:, 2] <= pair.margin_m + activation_m]:
+                lever = point - robot.data.oMi[joint].translation
+                rows.append(jacobian[2] - (pin.skew(lever) @ jacobian[3:])[2])
+                values.append(float(point[2]))
+                lower.append(pair.margin_m)
             continue
         result = collision.distance(robot.data, pair.robot_geom, pair.other_geom)
         deficits.append(max(pair.margin_m - result.distance, 0.0))

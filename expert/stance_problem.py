@@ -221,17 +221,29 @@ def clearance_pairs(collision: CollisionGeometry, stance: Stance,
                     margin_m: float = CLEARANCE_MARGIN_M,
                     released: LimbContact | None = None,
                     also_touching: tuple[LimbContact, ...] = ()) -> list[ClearancePair]:
-    """Every robot geom against every ladder shape, but each contact's own geoms against the
-    surface it touches (the floor is no shape: the soles' heights are the contacts' rows), and
-    those of the contact just ``released`` (a limb unloaded at its surface: it leaves from
-    there, the transfer is the state machine's) and of ``also_touching`` (limbs touching a
-    surface outside the stance: one leaving it, or coming down onto it)."""
+    """Every robot geom against every ladder shape (the floor among them where ``collision``
+    has it), but each contact's own geoms against the surface it touches, and those of the
+    contact just ``released`` (a limb unloaded at its surface: it leaves from there, the
+    transfer is the state machine's) and of ``also_touching`` (limbs touching a surface
+    outside the stance: one leaving it, or coming down onto it). A released sole may rest on
+    its surface but not sink into it: its pair keeps a clearance of 0 (free of the floor, a
+    lifted foot's sole had tilted 43 mm into it in the iso14122 climb's plan)."""
     own: dict[str, set[str]] = {}
-    for limb in stance.contacts + ((released,) if released else ()) + tuple(also_touching):
+    for limb in stance.contacts + tuple(also_touching):
         own.setdefault(limb.surface, set()).update(contact_geoms(limb))
-    return [ClearancePair(robot_geom, ladder_geom, _pair_margin(robot_geom, ladder_geom, margin_m))
-            for robot_geom in collision.robot_names for ladder_geom in collision.ladder_names
-            if robot_geom not in own.get(ladder_geom, ())]
+    resting: dict[str, set[str]] = {}
+    if released is not None:
+        kept = own if not released.is_foot else resting
+        kept.setdefault(released.surface, set()).update(contact_geoms(released))
+    pairs = []
+    for robot_geom in collision.robot_names:
+        for ladder_geom in collision.ladder_names:
+            if robot_geom in own.get(ladder_geom, ()):
+                continue
+            margin = 0.0 if robot_geom in resting.get(ladder_geom, ()) else _pair_margin(
+                robot_geom, ladder_geom, margin_m)
+            pairs.append(ClearancePair(robot_geom, ladder_geom, margin))
+    return pairs
 
 
 def is_sole_stringer_pair(robot_geom: str, ladder_geom: str) -> bool:
@@ -276,8 +288,8 @@ def stance_problem(robot: RobotModel, collision: CollisionGeometry, ladder: Ladd
                    standing_hand_band: tuple[float, float] | None = None,
                    clamp_turn_rad: float | None = None) -> PostureProblem:
     """The posture problem of ``stance`` on ``ladder``: its contact targets, clearances against
-    ``collision`` (made for ``ladder``, jaws at ``jaw_stop_rad``; none for the contact just
-    ``released`` against its surface) and the reference posture; ``lateral_band_m`` as in
+    ``collision`` (made for ``ladder``, jaws at ``jaw_stop_rad``; the contact just ``released``
+    may stay on its surface, see :func:`clearance_pairs`) and the reference posture; ``lateral_band_m`` as in
     :func:`contact_target`; ``standing_hand_band`` is its ``hand_band`` while no foot is on a
     rung (the mount); ``clamp_turn_rad`` as in :func:`contact_target`."""
     if not stance.contacts:

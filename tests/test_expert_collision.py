@@ -127,6 +127,47 @@ def test_distances_and_normals_match_mujoco(robot, ladder_name, profile):
           f"over {len(configurations)} configurations ({deep} deep penetrations differ)")
 
 
+def test_floor_distances_match_mujoco(robot):
+    """With ``floor=True`` the floor is a shape (the planner's): every robot geom's distance
+    from it matches MuJoCo's from its floor plane, the lowest of its ``floor_points`` is that
+    distance, and the broad phase's bound never exceeds it; without, no floor."""
+    ladder = ladder_preset("iso14122")
+    model = build_scene(ladder)
+    data = mujoco.MjData(model)
+    assert "floor" not in CollisionGeometry(ladder, robot.model).ladder_names
+    geometry = CollisionGeometry(ladder, robot.model, floor=True)
+    assert "floor" in geometry.ladder_names
+    configurations, _ = on_ladder_configurations(model, ladder)
+    floor = model.geom("floor").id
+    fromto = np.zeros(6)
+    lowest = np.inf
+    for qpos in configurations:
+        # The robot lowered until its lowest geom is 10 mm into the floor.
+        qpos = qpos.copy()
+        data.qpos[:] = qpos
+        mujoco.mj_forward(model, data)
+        qpos[2] -= 0.01 + min(mujoco.mj_geomDistance(model, data, model.geom(name).id, floor,
+                                                     10.0, fromto)
+                              for name in geometry.robot_names)
+        data.qpos[:] = qpos
+        mujoco.mj_forward(model, data)
+        robot.update(pinocchio_q(robot, model, qpos), np.zeros(robot.nv))
+        bounds = geometry.distance_lower_bounds(robot.data)
+        column = geometry.ladder_index["floor"]
+        for name in geometry.robot_names:
+            if name.endswith("clamp_jaw"):
+                continue  # placed at the jaw angles: the same in both only once set
+            reference = mujoco.mj_geomDistance(model, data, model.geom(name).id, floor, 10.0,
+                                               fromto)
+            ours = geometry.distance(robot.data, name, "floor").distance
+            assert ours == pytest.approx(reference, abs=1e-6), name
+            heights = geometry.floor_points(robot.data, name)[:, 2]
+            assert heights.min() == pytest.approx(ours, abs=1e-9), name
+            assert bounds[geometry.robot_geometry_index[name], column] <= ours + 1e-9, name
+            lowest = min(lowest, ours)
+    assert lowest < 0.0  # some geom in the floor: signed distances compared too
+
+
 def test_robot_geometry_is_on_the_reduced_model(robot):
     geometry = CollisionGeometry(robot_model=robot.model)
     assert list(geometry.model.names) == list(robot.model.names)
