@@ -9,9 +9,9 @@ joint angles and the clamps shut, and simulated for ``--seconds``. Printed per s
 largest displacement [mm] of each contact's points (the plan's points on the sole or clamp),
 any robot geom on the floor that the posture does not stand on it with, and, over all stances,
 the largest friction-cone excess |f_t| - mu f_n [N] of the robot-ladder contacts, mu the
-ladder's friction (``ladder_env.posture_hold``). The issue's target is under 5 mm for every contact; this measures the gap between
-the planner's rigid model and the compliant robot (ankle bushes, servo sag, clamp gaps) before
-any feedback.
+ladder's friction (``ladder_env.posture_hold``). The issue's target is under 5 mm for every
+contact; this measures the gap between the planner's rigid model and the compliant robot
+(ankle bushes, servo sag, clamp gaps) before any feedback.
 """
 
 from __future__ import annotations

@@ -198,9 +198,8 @@ def _clearance_pairs(collision: CollisionGeometry, held: list[tuple[str, str]],
         kept = resting if foot and (limb, surface) not in held else own
         kept.setdefault(surface, set()).update(
             g.format(s=limb[0]) for g in _OWN_GEOMS["foot" if foot else "hand"])
-    return [(r, s, r in resting.get(s, ()) and r not in own.get(s, ()))
-            for r in collision.robot_names for s in collision.ladder_names
-            if r not in own.get(s, ())]
+    return [(r, s, r in resting.get(s, ())) for r in collision.robot_names
+            for s in collision.ladder_names if r not in own.get(s, ())]
 
 
 def _check_stance(robot: RobotModel, collision: CollisionGeometry, plan: Plan, index: int,

@@ -523,6 +523,15 @@ def clearance_pairs_for(collision: CollisionGeometry, targets: list[ContactTarge
             if robot_geom not in own.get(ladder_geom, ())]
 
 
+def _point_jacobian(robot: RobotModel, collision: CollisionGeometry, robot_geom: str,
+                    point: np.ndarray) -> np.ndarray:
+    """(3, nv) the world Jacobian of ``point`` [m, world] fixed to ``robot_geom``'s joint."""
+    joint = collision.parent_joint(robot_geom)
+    jacobian = pin.getJointJacobian(robot.model, robot.data, joint, pin.LOCAL_WORLD_ALIGNED)
+    lever = point - robot.data.oMi[joint].translation
+    return jacobian[:3] - pin.skew(lever) @ jacobian[3:]
+
+
 def _clearance_rows(problem: PostureProblem, activation_m: float) -> tuple[_Rows, list[float]]:
     """Rows d + n^T J_p dq >= margin for the pairs within margin + activation; and every
     listed pair's deficit max(margin - d, 0)."""
@@ -536,14 +545,10 @@ def _clearance_rows(problem: PostureProblem, activation_m: float) -> tuple[_Rows
             deficits.append(0.0)  # farther than the bound: no row, no deficit
             continue
         if pair.other_geom == FLOOR:  # a row per lowest point (floor_points)
-            joint = collision.parent_joint(pair.robot_geom)
-            jacobian = pin.getJointJacobian(robot.model, robot.data, joint,
-                                            pin.LOCAL_WORLD_ALIGNED)
             points = collision.floor_points(robot.data, pair.robot_geom)
             deficits.append(max(pair.margin_m - float(points[:, 2].min()), 0.0))
             for point in points[points[:, 2] <= pair.margin_m + activation_m]:
-                lever = point - robot.data.oMi[joint].translation
-                rows.append(jacobian[2] - (pin.skew(lever) @ jacobian[3:])[2])
+                rows.append(_point_jacobian(robot, collision, pair.robot_geom, point)[2])
                 values.append(float(point[2]))
                 lower.append(pair.margin_m)
             continue
@@ -551,11 +556,8 @@ def _clearance_rows(problem: PostureProblem, activation_m: float) -> tuple[_Rows
         deficits.append(max(pair.margin_m - result.distance, 0.0))
         if result.distance > pair.margin_m + activation_m:
             continue
-        joint = collision.parent_joint(pair.robot_geom)
-        jacobian = pin.getJointJacobian(robot.model, robot.data, joint, pin.LOCAL_WORLD_ALIGNED)
-        lever = result.point - robot.data.oMi[joint].translation
-        point_jacobian = jacobian[:3] - pin.skew(lever) @ jacobian[3:]
-        rows.append(result.normal @ point_jacobian)
+        rows.append(result.normal @ _point_jacobian(robot, collision, pair.robot_geom,
+                                                    result.point))
         values.append(result.distance)
         lower.append(pair.margin_m)
     nv = robot.nv
