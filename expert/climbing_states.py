@@ -513,7 +513,8 @@ class ClimbContext:
         return result.q.copy() if result.converged else None
 
     def swing_posture(self, transition: PlannedStance, limb: str,
-                      position_world: np.ndarray) -> PlannedStance | None:
+                      position_world: np.ndarray, from_plan: bool = False
+                      ) -> PlannedStance | None:
         """``transition`` with its posture solved again (:attr:`swing_postures`) for the
         carried ``limb``'s contact frame at ``position_world`` (the model's target there: its
         rotation the transition's), the held contacts where the model holds them, from the
@@ -527,7 +528,7 @@ class ClimbContext:
                         if c.limb == limb)
         result = self.swing_postures.swing_posture(
             transition, held, limb, pin.SE3(rotation, np.asarray(position_world, dtype=float)),
-            self.controller.q)
+            transition.q if from_plan else self.controller.q)
         return replace(transition, q=result.q.copy()) if result.converged else None
 
     # -- limb tasks ---------------------------------------------------------------------------
@@ -1103,19 +1104,23 @@ class Transfer(TimedState):
         segments = len(self.waypoints) - 1
         schedule: list[tuple[int, ShiftPosture]] = []
         first = 0
-        if self.limb.endswith("foot"):
-            # The model's targets there, as the offset is now (run's model_target moves it).
-            offset = context.limb_offset(self.limb, self.target.frame, sensed)
-            for k in range(1, segments):
-                swing = context.swing_posture(self.body_posture, self.limb,
-                                              self.waypoints[k] + offset)
-                if swing is not None:
-                    schedule.append((first, ShiftPosture(
-                        swing, duration_s=self.segment_s * (k - first), settle_s=0.0,
-                        name=f"swing_{self.limb}_{k}")))
-                    first = k
-        schedule.append((first, ShiftPosture(self.body_posture, settle_s=0.0,
-                                             duration_s=self.segment_s * (segments - first))))
+        # The model's targets there, as the offset is now (run's model_target moves it).
+        offset = context.limb_offset(self.limb, self.target.frame, sensed)
+        inner = range(1, segments) if self.limb.endswith("foot") else range(0)
+        for k in inner:
+            swing = context.swing_posture(self.body_posture, self.limb,
+                                          self.waypoints[k] + offset)
+            if swing is not None:
+                schedule.append((first, ShiftPosture(
+                    swing, duration_s=self.segment_s * (k - first), settle_s=0.0,
+                    name=f"swing_{self.limb}_{k}")))
+                first = k
+        end = context.swing_posture(self.body_posture, self.limb, self.waypoints[-1] + offset,
+                                    from_plan=True)
+        schedule.append((first, ShiftPosture(
+            end if end is not None else self.body_posture, settle_s=0.0,
+            duration_s=self.segment_s * (segments - first),
+            name=f"swing_{self.limb}_{segments}" if end is not None else "shift_posture")))
         return schedule
 
     def run(self, context: ClimbContext, sensed: dict) -> bool:

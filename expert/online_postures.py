@@ -135,8 +135,26 @@ class OnlinePostures:
         its bar when ``clamps_turn`` (:func:`expert.planner.held_target`), else fixed."""
         target = problem.contacts[index]
         if clamps_turn or target.contact.kind != "clamp_on_bar":
-            return held_target(target, placement, problem.weights.held_turn)
+            return bar_through_held_point(
+                held_target(target, placement, problem.weights.held_turn), placement)
         return ContactTarget(target.contact, "fixed", placement)
+
+
+def bar_through_held_point(target: ContactTarget, placement: pin.SE3) -> ContactTarget:
+    """A cylindrical ``target`` with its bar's axis moved (across itself) through the point
+    its frame holds on the axis, the frame at ``placement``: where the controller's model holds
+    it, not where the ladder's bar is. The model's clamp is held where its frame was at the
+    grasp, centimetres off the real bar (the real robot sags behind its model: on LadderClimb-v0,
+    firm, tasks-v0 seed 1009, both clamps 50-80 mm past their rung 6 in the model); held on the
+    real bar, the on-line posture's joints could not be taken by the QP's model (their right
+    sole then stopped 116 mm short of rung 2). Others are returned as they are."""
+    if target.model != "cylindrical":
+        return target
+    point = placement.act(target.point_in_frame)
+    origin, along = target.placement.translation, target.placement.rotation[:, 0]
+    across = (point - origin) - float(along @ (point - origin)) * along
+    moved = pin.SE3(target.placement.rotation, origin + across)
+    return replace(target, placement=moved)
 
 
 def _check_held(stance: Stance, held: dict[str, pin.SE3]) -> None:
