@@ -518,8 +518,10 @@ class ClimbContext:
         """``transition`` with its posture solved again (:attr:`swing_postures`) for the
         carried ``limb``'s contact frame at ``position_world`` (the model's target there: its
         rotation the transition's), the held contacts where the model holds them, from the
-        model's posture; None without ``swing_postures`` or when the solve does not converge
-        (the transition's posture stands)."""
+        model's posture (``from_plan``: from the transition's, near a waypoint over the limb's
+        new surface, where from the model's, the limb still behind its rung, the solve did not
+        converge in 60 iterations); None without ``swing_postures`` or when the solve does not
+        converge (the transition's posture stands)."""
         if self.swing_postures is None:
             return None
         held = {contact.limb: self.frame_placement(contact.frame)
@@ -1099,8 +1101,13 @@ class Transfer(TimedState):
                        ) -> list[tuple[int, ShiftPosture]]:
         """The core tasks' ramps along the path, (first segment, shift) each: a sole's to its
         swing posture at each inner waypoint that has one (:meth:`ClimbContext.
-        swing_posture`), then to the transition's posture; a clamp's (or a sole's without
-        swing postures) straight to the transition's over the whole path."""
+        swing_posture`); then, a sole's or a clamp's, to the swing posture at the path's end
+        (the approach's start), solved from the transition's posture, or to the transition's
+        own posture when it has none. The plan's transition holds the other contacts where
+        the plan put them, centimetres off where the model holds them: on LadderClimb-v0
+        (firm, tasks-v0 seed 1009) the right foot's step to rung 2, ramping there with both
+        clamps held 50-80 mm past rung 6, left the model's knees 0.2-0.8 rad off it, the hip
+        rolls at their limits and the sole 121 mm short."""
         segments = len(self.waypoints) - 1
         schedule: list[tuple[int, ShiftPosture]] = []
         first = 0

@@ -98,6 +98,23 @@ def test_contacts_held_off_the_plan_get_a_posture_that_holds_them(plan, online):
     assert 0.01 < np.max(np.abs(result.q[7:] - planned.q[7:])) < 0.5
 
 
+def test_a_clamp_held_off_its_bar_is_held_where_it_is(plan, online):
+    """The model holds a clamp where its frame was at the grasp, centimetres past the real
+    bar (both clamps 50-80 mm past rung 6 on LadderClimb-v0, firm, tasks-v0 seed 1009): the
+    posture keeps it there, turning about a bar through that point, not on the ladder's bar
+    (the posture the QP's model could not take: measured 30 and 50 mm off before)."""
+    planned = plan.stances[on_rung_one_index(plan)]
+    for past_bar in ([0.03, 0.0, 0.0], [0.05, 0.0, 0.0], [0.0, 0.0, -0.03]):
+        held = planned_placements(planned)
+        held["right_hand"].translation = held["right_hand"].translation + past_bar
+        result = online.posture(planned, held, planned.q)
+        assert result.converged, (past_bar, result.status)
+        reached = frame_placements(online.robot, result.q, planned)
+        for limb, placement in held.items():
+            miss = np.linalg.norm(reached[limb].translation - placement.translation)
+            assert miss < 1e-3, (past_bar, limb, miss)  # measured 0.12 mm at most
+
+
 def test_a_clamp_that_may_not_turn_stays_as_held(plan, online):
     planned = plan.stances[on_rung_one_index(plan)]
     held = moved_along_rungs(planned_placements(planned))

@@ -59,7 +59,8 @@ def sole_rotation(transition) -> np.ndarray:
     return next(c.placement_world[:3, :3] for c in transition.contacts if c.limb == LIMB)
 
 
-@pytest.mark.parametrize("waypoint", [1, 2], ids=["lifted", "behind_the_next_rung"])
+@pytest.mark.parametrize("waypoint", [1, 2, 3],
+                         ids=["lifted", "behind_the_next_rung", "over_the_next_rung"])
 def test_the_body_holds_the_carried_sole_at_its_waypoint_clear_of_the_ladder(plan, online,
                                                                                waypoint):
     _, _, transition, waypoints = the_step(plan)
@@ -90,9 +91,11 @@ def test_the_body_holds_the_carried_sole_at_its_waypoint_clear_of_the_ladder(pla
     assert np.all(result.q[7:] <= model.upperPositionLimit[7:] + 1e-6)
     fraction = expert_config("LadderClimb-v0").planner.torque_fraction
     assert np.all(np.abs(result.tau[6:]) <= fraction * model.effortLimit[6:] + 1e-3)
-    # Not the transition's posture, which has the sole on rung 2: the leg folds differently.
+    # Not the transition's posture, which has the sole on rung 2: the leg folds differently
+    # (measured 0.46, 0.41 rad; over rung 2, the approach's start FOOT_LIFT_M above its
+    # place, 0.094 rad).
     leg = [model.idx_qs[model.getJointId(f"RLEG_JOINT{i}")] for i in range(6)]
-    assert np.max(np.abs(result.q[leg] - transition.q[leg])) > 0.1
+    assert np.max(np.abs(result.q[leg] - transition.q[leg])) > (0.1 if waypoint < 3 else 0.03)
 
 
 def test_a_swing_posture_names_a_limb_it_does_not_know(plan, online):
@@ -120,7 +123,7 @@ def carry_the_sole(plan, swing: OnlinePostures | None) -> dict:
     roll = model.idx_qs[model.getJointId("RLEG_JOINT1")]
     limits = model.lowerPositionLimit[roll], model.upperPositionLimit[roll]
     record = {"hip_roll_margin_rad": np.inf, "sole_lag_m": 0.0, "first_ramp": None,
-              "failure": ""}
+              "last_ramp": None, "end_miss_m": np.inf, "failure": ""}
     try:
         while not execution.finished and not execution.failure:
             obs, _, terminated, _, info = env.step(execution.act(obs))
@@ -131,6 +134,12 @@ def carry_the_sole(plan, swing: OnlinePostures | None) -> dict:
             if isinstance(state, Transfer) and state.limb == LIMB and hasattr(state, "body"):
                 if record["first_ramp"] is None:
                     record["first_ramp"] = state.body.name
+                record["last_ramp"] = state.body.name
+                # The real sole's distance from the approach's start, the path's end.
+                sensed = execution.controller.parse(obs)
+                record["end_miss_m"] = float(np.linalg.norm(
+                    execution.context.sensed_frame_position(FRAME, sensed)
+                    - state.waypoints[-1]))
                 robot = execution.controller.robot
                 sole = robot.data.oMf[robot.frame_id(FRAME)].translation
                 record["sole_lag_m"] = max(record["sole_lag_m"],
@@ -154,9 +163,11 @@ def test_the_body_goes_through_the_swing_postures_and_the_sole_lands_on_its_rung
     run = carried["swing"]
     assert run["failure"] == "" and run["execution_failure"] == "", run
     assert run["first_ramp"] == f"swing_{LIMB}_1"
+    # The last ramp goes to the swing posture at the approach's start, the path's end.
+    assert run["last_ramp"] == f"swing_{LIMB}_3"
     assert run["contacts"][LIMB] == (TARGET,)
     assert run["grasping"] == {"right_hand": "rung_6", "left_hand": "rung_6"}
-    assert carried["plain"]["first_ramp"] == "shift_posture"
+    assert carried["plain"]["first_ramp"] == carried["plain"]["last_ramp"] == "shift_posture"
 
 
 def test_the_swing_postures_bring_the_sole_nearer_its_path_and_the_hip_off_its_limit(carried):
@@ -164,6 +175,6 @@ def test_the_swing_postures_bring_the_sole_nearer_its_path_and_the_hip_off_its_l
     postures, 157 mm without; the right hip roll at least 0.147 rad from its limit, 0.129
     without."""
     swing, plain = carried["swing"], carried["plain"]
-    print({k: (swing[k], plain[k]) for k in ("sole_lag_m", "hip_roll_margin_rad")})
+    print({k: (swing[k], plain[k]) for k in ("sole_lag_m", "hip_roll_margin_rad", "end_miss_m")})
     assert swing["sole_lag_m"] < 0.9 * plain["sole_lag_m"]
     assert swing["hip_roll_margin_rad"] > plain["hip_roll_margin_rad"]
