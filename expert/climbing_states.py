@@ -513,12 +513,15 @@ class ClimbContext:
         return result.q.copy() if result.converged else None
 
     def swing_posture(self, transition: PlannedStance, limb: str,
-                      position_world: np.ndarray) -> PlannedStance | None:
+                      position_world: np.ndarray, from_plan: bool = False
+                      ) -> PlannedStance | None:
         """``transition`` with its posture solved again (:attr:`swing_postures`) for the
         carried ``limb``'s contact frame at ``position_world`` (the model's target there: its
         rotation the transition's), the held contacts where the model holds them, from the
-        model's posture; None without ``swing_postures`` or when the solve does not converge
-        (the transition's posture stands)."""
+        model's posture (``from_plan``: from the transition's, near a waypoint over the limb's
+        new surface, where from the model's, the limb still behind its rung, the solve did not
+        converge in 60 iterations); None without ``swing_postures`` or when the solve does not
+        converge (the transition's posture stands)."""
         if self.swing_postures is None:
             return None
         held = {contact.limb: self.frame_placement(contact.frame)
@@ -527,24 +530,7 @@ class ClimbContext:
                         if c.limb == limb)
         result = self.swing_postures.swing_posture(
             transition, held, limb, pin.SE3(rotation, np.asarray(position_world, dtype=float)),
-            self.controller.q)
-        return replace(transition, q=result.q.copy()) if result.converged else None
-
-    def carried_transition_posture(self, transition: PlannedStance, limb: str,
-                                   position_world: np.ndarray) -> PlannedStance | None:
-        """``transition`` (the posture of the change that adds the carried ``limb``) solved
-        again (:attr:`swing_postures`) for its contacts where the model holds them and the
-        carried limb's contact frame at ``position_world`` (the model's target for its planned
-        place; its rotation the plan's), unloaded; from the transition's posture. None without
-        ``swing_postures`` or when the solve does not converge (the plan's posture stands)."""
-        if self.swing_postures is None:
-            return None
-        held = {contact.limb: self.frame_placement(contact.frame)
-                for contact in transition.contacts if contact.limb != limb}
-        rotation = next(c.placement_world[:3, :3] for c in transition.contacts
-                        if c.limb == limb)
-        held[limb] = pin.SE3(rotation, np.asarray(position_world, dtype=float))
-        result = self.swing_postures.posture(transition, held, transition.q, unloaded=limb)
+            transition.q if from_plan else self.controller.q)
         return replace(transition, q=result.q.copy()) if result.converged else None
 
     # -- limb tasks ---------------------------------------------------------------------------
@@ -1115,11 +1101,10 @@ class Transfer(TimedState):
                        ) -> list[tuple[int, ShiftPosture]]:
         """The core tasks' ramps along the path, (first segment, shift) each: a sole's to its
         swing posture at each inner waypoint that has one (:meth:`ClimbContext.
-        swing_posture`); then, a sole's or a clamp's, to the transition's posture solved
-        again with the other contacts where the model holds them and the limb at its planned
-        place (:meth:`ClimbContext.carried_transition_posture`), or to the plan's transition
-        when that does not converge. The plan's holds the other contacts where the plan put
-        them, centimetres off where the model holds them: on LadderClimb-v0
+        swing_posture`); then, a sole's or a clamp's, to the swing posture at the path's end
+        (the approach's start), solved from the transition's posture, or to the transition's
+        own posture when it has none. The plan's transition holds the other contacts where
+        the plan put them, centimetres off where the model holds them: on LadderClimb-v0
         (firm, tasks-v0 seed 1009) the right foot's step to rung 2, ramping there with both
         clamps held 50-80 mm past rung 6, left the model's knees 0.2-0.8 rad off it, the hip
         rolls at their limits and the sole 121 mm short."""
@@ -1137,12 +1122,12 @@ class Transfer(TimedState):
                     swing, duration_s=self.segment_s * (k - first), settle_s=0.0,
                     name=f"swing_{self.limb}_{k}")))
                 first = k
-        placed = context.carried_transition_posture(
-            self.body_posture, self.limb, self.target.placement_world[:3, 3] + offset)
+        end = context.swing_posture(self.body_posture, self.limb, self.waypoints[-1] + offset,
+                                    from_plan=True)
         schedule.append((first, ShiftPosture(
-            placed if placed is not None else self.body_posture, settle_s=0.0,
+            end if end is not None else self.body_posture, settle_s=0.0,
             duration_s=self.segment_s * (segments - first),
-            name=f"placed_{self.limb}" if placed is not None else "shift_posture")))
+            name=f"swing_{self.limb}_{segments}" if end is not None else "shift_posture")))
         return schedule
 
     def run(self, context: ClimbContext, sensed: dict) -> bool:
