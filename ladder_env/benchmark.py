@@ -134,8 +134,10 @@ def evaluate(policy_spec: str | Callable[[Any], Policy], suite: Suite, episodes:
         policy_spec: a name :func:`ladder_env.policies.load_policy` knows, or a factory
             ``f(env) -> policy`` (then ``workers`` must be 1).
         max_steps: cut every episode after this many steps (a quick look; the report says so).
-        workers: processes running episodes in parallel (each episode is the same whatever
-            the process: it depends on its seed only).
+        workers: processes running episodes in parallel. Each worker runs its seeds one
+            after the other; the expert's climbs are not yet bit for bit the same there as in a
+            fresh process (coal's distances part by 1e-13 after other episodes: see the
+            README), so per-seed outcomes may move with ``workers``.
         plan_cache_dir: the expert's plans are kept there as JSON, shared by the workers and
             by later runs.
         stop_after_give_up_s: end an episode this long [s] after the policy reports that it
