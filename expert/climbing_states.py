@@ -1101,29 +1101,30 @@ class Transfer(TimedState):
                        ) -> list[tuple[int, ShiftPosture]]:
         """The core tasks' ramps along the path, (first segment, shift) each: a sole's to its
         swing posture at each inner waypoint that has one (:meth:`ClimbContext.
-        swing_posture`); then, a sole's or a clamp's, to the swing posture at the path's end
-        (the approach's start), solved from the transition's posture, or to the transition's
-        own posture when it has none. The plan's transition holds the other contacts where
-        the plan put them, centimetres off where the model holds them: on LadderClimb-v0
-        (firm, tasks-v0 seed 1009) the right foot's step to rung 2, ramping there with both
-        clamps held 50-80 mm past rung 6, left the model's knees 0.2-0.8 rad off it, the hip
-        rolls at their limits and the sole 121 mm short."""
+        swing_posture`), then to the one at the path's end (the approach's start, solved from
+        the transition's posture), else to the transition's own; a clamp's straight to the
+        transition's over the whole path (with a swing posture at its approach start, the
+        mount's left clamp stopped 24 mm short on the 0.50 m preset, firm). The plan's
+        transition holds the other contacts where the plan put them, centimetres off where the
+        model holds them: on LadderClimb-v0 (firm, tasks-v0 seed 1009) the right foot's step
+        to rung 2, ramping there with both clamps held 50-80 mm past rung 6, left the model's
+        knees 0.2-0.8 rad off it, the hip rolls at their limits and the sole 121 mm short."""
         segments = len(self.waypoints) - 1
         schedule: list[tuple[int, ShiftPosture]] = []
-        first = 0
-        # The model's targets there, as the offset is now (run's model_target moves it).
-        offset = context.limb_offset(self.limb, self.target.frame, sensed)
-        inner = range(1, segments) if self.limb.endswith("foot") else range(0)
-        for k in inner:
-            swing = context.swing_posture(self.body_posture, self.limb,
-                                          self.waypoints[k] + offset)
-            if swing is not None:
-                schedule.append((first, ShiftPosture(
-                    swing, duration_s=self.segment_s * (k - first), settle_s=0.0,
-                    name=f"swing_{self.limb}_{k}")))
-                first = k
-        end = context.swing_posture(self.body_posture, self.limb, self.waypoints[-1] + offset,
-                                    from_plan=True)
+        first, end = 0, None
+        if self.limb.endswith("foot"):
+            # The model's targets there, as the offset is now (run's model_target moves it).
+            offset = context.limb_offset(self.limb, self.target.frame, sensed)
+            for k in range(1, segments):
+                swing = context.swing_posture(self.body_posture, self.limb,
+                                              self.waypoints[k] + offset)
+                if swing is not None:
+                    schedule.append((first, ShiftPosture(
+                        swing, duration_s=self.segment_s * (k - first), settle_s=0.0,
+                        name=f"swing_{self.limb}_{k}")))
+                    first = k
+            end = context.swing_posture(self.body_posture, self.limb,
+                                        self.waypoints[-1] + offset, from_plan=True)
         schedule.append((first, ShiftPosture(
             end if end is not None else self.body_posture, settle_s=0.0,
             duration_s=self.segment_s * (segments - first),
