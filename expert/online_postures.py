@@ -131,8 +131,9 @@ class OnlinePostures:
     @staticmethod
     def _held(problem: PostureProblem, index: int, placement: pin.SE3, clamps_turn: bool
               ) -> ContactTarget:
-        """Contact ``index`` of ``problem`` held at ``placement``: a clamp free to turn about
-        its bar when ``clamps_turn`` (:func:`expert.planner.held_target`), else fixed."""
+        """Contact ``index`` of ``problem`` held at ``placement``: one on a bar keeps to a bar
+        through the point it holds (:func:`bar_through_held_point`), a clamp free to turn about
+        it when ``clamps_turn`` (:func:`expert.planner.held_target`), else fixed."""
         target = problem.contacts[index]
         if clamps_turn or target.contact.kind != "clamp_on_bar":
             return bar_through_held_point(

@@ -290,8 +290,9 @@ def stance_problem(robot: RobotModel, collision: CollisionGeometry, ladder: Ladd
     """The posture problem of ``stance`` on ``ladder``: its contact targets, clearances against
     ``collision`` (made for ``ladder``, jaws at ``jaw_stop_rad``; the contact just ``released``
     may stay on its surface, see :func:`clearance_pairs`) and the reference posture;
-    ``lateral_band_m`` as in :func:`contact_target`; ``standing_hand_band`` is its ``hand_band`` while no foot is on a
-    rung (the mount); ``clamp_turn_rad`` as in :func:`contact_target`."""
+    ``lateral_band_m`` as in :func:`contact_target`; ``standing_hand_band`` is its
+    ``hand_band`` while no foot is on a rung (the mount); ``clamp_turn_rad`` as in
+    :func:`contact_target`."""
     if not stance.contacts:
         raise PlanningError("a stance needs at least one contact")
     standing = not any(rung_index(c.surface) is not None for c in stance.contacts if c.is_foot)

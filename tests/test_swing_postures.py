@@ -123,7 +123,7 @@ def carry_the_sole(plan, swing: OnlinePostures | None) -> dict:
     roll = model.idx_qs[model.getJointId("RLEG_JOINT1")]
     limits = model.lowerPositionLimit[roll], model.upperPositionLimit[roll]
     record = {"hip_roll_margin_rad": np.inf, "sole_lag_m": 0.0, "first_ramp": None,
-              "last_ramp": None, "end_miss_m": np.inf, "failure": ""}
+              "last_ramp": None, "failure": ""}
     try:
         while not execution.finished and not execution.failure:
             obs, _, terminated, _, info = env.step(execution.act(obs))
@@ -135,11 +135,6 @@ def carry_the_sole(plan, swing: OnlinePostures | None) -> dict:
                 if record["first_ramp"] is None:
                     record["first_ramp"] = state.body.name
                 record["last_ramp"] = state.body.name
-                # The real sole's distance from the approach's start, the path's end.
-                sensed = execution.controller.parse(obs)
-                record["end_miss_m"] = float(np.linalg.norm(
-                    execution.context.sensed_frame_position(FRAME, sensed)
-                    - state.waypoints[-1]))
                 robot = execution.controller.robot
                 sole = robot.data.oMf[robot.frame_id(FRAME)].translation
                 record["sole_lag_m"] = max(record["sole_lag_m"],
@@ -175,6 +170,6 @@ def test_the_swing_postures_bring_the_sole_nearer_its_path_and_the_hip_off_its_l
     postures, 157 mm without; the right hip roll at least 0.147 rad from its limit, 0.129
     without."""
     swing, plain = carried["swing"], carried["plain"]
-    print({k: (swing[k], plain[k]) for k in ("sole_lag_m", "hip_roll_margin_rad", "end_miss_m")})
+    print({k: (swing[k], plain[k]) for k in ("sole_lag_m", "hip_roll_margin_rad")})
     assert swing["sole_lag_m"] < 0.9 * plain["sole_lag_m"]
     assert swing["hip_roll_margin_rad"] > plain["hip_roll_margin_rad"]
