@@ -134,10 +134,12 @@ def evaluate(policy_spec: str | Callable[[Any], Policy], suite: Suite, episodes:
         policy_spec: a name :func:`ladder_env.policies.load_policy` knows, or a factory
             ``f(env) -> policy`` (then ``workers`` must be 1).
         max_steps: cut every episode after this many steps (a quick look; the report says so).
-        workers: processes running episodes in parallel. Each worker runs its seeds one
-            after the other; the expert's climbs are not yet bit for bit the same there as in a
-            fresh process (coal's distances part by 1e-13 after other episodes: see the
-            README), so per-seed outcomes may move with ``workers``.
+        workers: processes running episodes in parallel. A policy given by name runs each
+            episode in a new process (spawned, one episode per process): the expert's climbs
+            are bit for bit the same in a fresh process but not after other episodes in the
+            same one (coal's distances part by 1e-13: see the README), so a seed's outcome
+            does not depend on ``workers`` or on the seeds before it. A factory runs its
+            episodes one after the other in this process.
         plan_cache_dir: the expert's plans are kept there as JSON, shared by the workers and
             by later runs.
         stop_after_give_up_s: end an episode this long [s] after the policy reports that it
@@ -173,13 +175,14 @@ def evaluate(policy_spec: str | Callable[[Any], Policy], suite: Suite, episodes:
     results: dict[int, list[EpisodeResult]] = {i: [] for i in range(len(suite.conditions))}
     with tqdm(total=len(jobs), desc=f"bench {suite.name}", unit="episode",
               disable=not progress) as bar:
-        if workers == 1:
+        if not isinstance(policy_spec, str):
             for index, job in jobs:
                 bar.set_postfix_str(f"{job[0].name} seed {job[2][0]}")
                 results[index] += _condition_episodes(job)
                 bar.update(1)
         else:
-            with multiprocessing.get_context("spawn").Pool(workers) as pool:
+            # maxtasksperchild=1: every episode starts in a fresh interpreter.
+            with multiprocessing.get_context("spawn").Pool(workers, maxtasksperchild=1) as pool:
                 done = pool.imap(_condition_episodes, [job for _, job in jobs])
                 for (index, _), episode_results in zip(jobs, done):
                     results[index] += episode_results

@@ -95,6 +95,18 @@ def test_harness_is_deterministic_per_seed():
     assert episode_figures(first) == episode_figures(second)
 
 
+def test_harness_runs_each_named_policys_episode_in_a_fresh_process():
+    # The expert's rollouts are bit for bit the same in a fresh process only (coal's distances
+    # part by 1e-13 after other episodes), so a seed's outcome must not hang on the seeds a
+    # worker ran before it, whatever the number of workers.
+    suite = Suite("one-v0", "", (TINY_SUITE.conditions[0],))
+    for workers in (1, 2):
+        report = evaluate("policies_for_tests:episode_counting", suite, episodes=3,
+                          workers=workers, max_steps=20, progress=False, stop_after_give_up_s=0)
+        episodes = report["conditions"][0]["episodes"]
+        assert [e["policy_failure"] for e in episodes] == ["episode 1 of its process"] * 3
+
+
 def test_harness_takes_any_callable_policy():
     suite = Suite("one-v0", "", (TINY_SUITE.conditions[0],))
     report = evaluate(lambda env: HoldPolicy(env), suite, episodes=1, max_steps=50,
