@@ -25,6 +25,7 @@ from expert.constraints import (
 from expert.contacts import Contact
 from expert.robot_model import RobotModel
 from expert.sensed_kinematics import SensedKinematics
+from expert.servo_sag import ServoSagFeedForward
 from expert.servo_torque_guard import ServoTorqueGuard
 from expert.tasks import Task
 from expert.whole_body_qp import QPSolution, QPStatus, WholeBodyQP
@@ -83,6 +84,9 @@ class Controller:
         # The body servos' targets bounded by their torque limits (None sends the model's q).
         self.torque_guard: ServoTorqueGuard | None = ServoTorqueGuard(
             self.robot.servo_of_body_joint, tick_s=dt)
+        # The body servos' targets lead the model by their sag under the QP's torques (None:
+        # the model's angles are sent as they are).
+        self.sag_feedforward: ServoSagFeedForward | None = None
         self.diagnostics = Diagnostics()
 
     # -- set-up -------------------------------------------------------------------------------
@@ -174,6 +178,8 @@ class Controller:
         soles = [data.oMf[self.robot.frame_id(s)].translation.copy() for s in ("r_sole", "l_sole")]
         q[:3] += translation_of_soles(soles)
         self.q = q
+        if self.sag_feedforward is not None:
+            self.sag_feedforward.reset()
         self.v = np.zeros(self.robot.nv)
         self.robot.update(self.q, self.v)
         self.diagnostics = Diagnostics()
@@ -216,6 +222,8 @@ class Controller:
         elapsed = time.perf_counter() - start
         if solution.status is QPStatus.SOLVED:
             qdd = solution.qdd
+            if self.sag_feedforward is not None:
+                self.sag_feedforward.update(solution.torque)
         else:
             qdd = -FALLBACK_DAMPING * self.v / self.dt
             self.diagnostics.fallbacks += 1
@@ -234,6 +242,8 @@ class Controller:
         the body's bounded by the torque guard from ``sensed``'s joints."""
         targets = np.empty(self.action_mapping.size)
         body = self.q[self.robot.body_joint_q]
+        if self.sag_feedforward is not None:
+            body = body + self.sag_feedforward.lead_rad()
         if self.torque_guard is not None:
             servos = self.robot.servo_of_body_joint
             body = self.torque_guard.bound(body, sensed["joint_position"][servos],

@@ -31,6 +31,7 @@ from expert.plan_execution import PlanExecution
 from expert.plan_process import plan_climb_in_fresh_process, plan_stances_in_fresh_process
 from expert.planner import InfeasibilityReport, PlannerSettings, plan_climb, plan_stances
 from expert.robot_model import RobotModel
+from expert.servo_sag import ServoSagFeedForward
 from ladder_env.files import write_atomically
 from models.errors import ControllerError, PlanInfeasibleError, PlanningBudgetError, PlanningError
 from models.ladder_spec import LadderSpec
@@ -100,6 +101,9 @@ class ExpertConfig:
             change solved on-line with the sole at its path's waypoints
             (:meth:`expert.online_postures.OnlinePostures.swing_posture`), then to the
             plan's; False: straight to the plan's.
+        sag_feedforward: the body servos' targets lead the model's angles by the angle
+            each servo gives up under the QP's joint torque
+            (:class:`expert.servo_sag.ServoSagFeedForward`); False: the model's angles.
     """
 
     direction: str = "up"
@@ -109,6 +113,7 @@ class ExpertConfig:
     plan_in_fresh_process: bool = True
     replan_online: bool = False
     swing_postures: bool = True
+    sag_feedforward: bool = False
 
     def __post_init__(self) -> None:
         if self.direction not in ALLOWED_DIRECTIONS:
@@ -118,7 +123,7 @@ class ExpertConfig:
 
 # ExpertConfig's fields that shape how a plan is run, not the plan: left out of the plans' keys
 # (PlanCache.key), so that one plan serves every way of running it.
-EXECUTION_ONLY_FIELDS = ("replan_online", "swing_postures")
+EXECUTION_ONLY_FIELDS = ("replan_online", "swing_postures", "sag_feedforward")
 
 
 # Every registered id (ladder_env.ENV_IDS); the target rung comes from the environment's task.
@@ -333,6 +338,9 @@ class ExpertPolicy:
         stance (where every environment of the suite starts)."""
         ladder = info["ladder"]
         controller = Controller()
+        if self.config.sag_feedforward:
+            controller.sag_feedforward = ServoSagFeedForward(controller.robot.servo_of_body_joint,
+                                                             controller.dt)
         start = (self.locate_start(ladder, observation, controller)
                  if self.config.direction == "down" else None)
         self.plan = self.plan_for(ladder, start)
