@@ -177,18 +177,21 @@ class ClearancePair:
 
 @dataclass
 class PostureWeights:
-    """Cost weights. posture: per rad^2 of joint error; base: per m^2/rad^2 of free-flyer
-    error; force: per N^2 of lambda; clamp_torque: per (N m)^2 of jaw-point motor torque;
-    damping: per unit^2 of dq (Levenberg damping, no effect on the solution); contact_penalty:
-    per m^2/rad^2 of contact error while the contacts are far (penalty mode); com_centering:
-    per m^2 of horizontal distance between the CoM and the mean of the
-    ``PostureProblem.com_over_frames`` (a standing robot's CoM kept over its feet: the rigid
-    model stands at the edge of its soles, the compliant robot then tips over); held_turn:
-    per rad^2 of a held clamp's turn about its bar from where it was held (the planner's
-    ``held_target`` puts it on the target's ``turn_weight``)."""
+    """Cost weights. posture: per rad^2 of joint error; base: per m^2 of the free flyer's
+    translation error; base_orientation: per rad^2 of its rotation error about the waist's x, y
+    and z axes (roll, pitch, yaw: the waist's attitude against the reference's); force: per N^2
+    of lambda; clamp_torque: per (N m)^2 of jaw-point motor torque; damping: per unit^2 of dq
+    (Levenberg damping, no effect on the solution); contact_penalty: per m^2/rad^2 of contact
+    error while the contacts are far (penalty mode); com_centering: per m^2 of horizontal
+    distance between the CoM and the mean of the ``PostureProblem.com_over_frames`` (a standing
+    robot's CoM kept over its feet: the rigid model stands at the edge of its soles, the
+    compliant robot then tips over); held_turn: per rad^2 of a held clamp's turn about its bar
+    from where it was held (the planner's ``held_target`` puts it on the target's
+    ``turn_weight``)."""
 
     posture: float = 1.0
     base: float = 1e-3
+    base_orientation: tuple[float, float, float] = (1e-3, 1e-3, 1e-3)
     force: float = 1e-6
     clamp_torque: float = 0.0
     damping: float = 1e-3
@@ -453,14 +456,16 @@ def jaw_motor_torque(contact: Contact, lam: np.ndarray) -> float:
 
 
 def posture_cost(problem: PostureProblem, q: np.ndarray, lambdas: dict[str, np.ndarray]) -> float:
-    """The generator's cost at (q, lambda): w_q ||q - q_ref||^2 (w_base on the free flyer)
-    + w_f ||lambda||^2 + w_t sum over the clamps' jaw points of (M . (r_p x F_p))^2 + each
-    contact's turn_weight times its turn about its bar squared (+ the CoM centering); the same
-    terms the SQP's Hessian holds (without the Levenberg damping), so costs of one problem
-    compare across solutions."""
+    """The generator's cost at (q, lambda): w_q ||q - q_ref||^2 (the free flyer's translation
+    at w_base, its rotation at w_base_orientation) + w_f ||lambda||^2 + w_t sum over the
+    clamps' jaw points of (M . (r_p x F_p))^2 + each contact's turn_weight times its turn
+    about its bar squared (+ the CoM centering); the same terms the SQP's Hessian holds
+    (without the Levenberg damping), so costs of one problem compare across solutions."""
     w = problem.weights
     error = pin.difference(problem.robot.model, q, problem.q_ref)
-    cost = w.base * float(error[:6] @ error[:6]) + w.posture * float(error[6:] @ error[6:])
+    cost = (w.base * float(error[:3] @ error[:3])
+            + float(np.asarray(w.base_orientation) @ error[3:6] ** 2)
+            + w.posture * float(error[6:] @ error[6:]))
     for target in problem.contacts:
         lam = lambdas[target.contact.name]
         cost += w.force * float(lam @ lam)
@@ -590,8 +595,11 @@ def _check_problem(problem: PostureProblem, q_init: np.ndarray) -> None:
         problem.collision.check_name(pair.robot_geom, robot_only=True)
         problem.collision.check_name(pair.other_geom)
     w = problem.weights
-    if min(w.posture, w.base, w.force, w.clamp_torque, w.damping, w.contact_penalty,
-           w.held_turn) < 0:
+    if len(w.base_orientation) != 3:
+        raise ControllerError(f"base_orientation must hold 3 weights (roll, pitch, yaw), got "
+                              f"{w.base_orientation!r}")
+    if min(w.posture, w.base, *w.base_orientation, w.force, w.clamp_torque, w.damping,
+           w.contact_penalty, w.held_turn) < 0:
         raise ControllerError(f"weights must be >= 0, got {w}")
     if not (problem.max_step > 0 and problem.max_iterations >= 1 and problem.tolerance > 0):
         raise ControllerError("max_step and tolerance must be > 0, max_iterations >= 1")
@@ -671,7 +679,8 @@ def _stance_block(problem: PostureProblem, q: np.ndarray, lam: np.ndarray,
 
     H = np.zeros((n, n))
     g = np.zeros(n)
-    posture_weight = np.concatenate([np.full(6, w.base), np.full(nv - 6, w.posture)])
+    posture_weight = np.concatenate([np.full(3, w.base), w.base_orientation,
+                                     np.full(nv - 6, w.posture)])
     posture_error = pin.difference(model, q, problem.q_ref)
     H[:nv, :nv] += np.diag(posture_weight + w.damping)
     g[:nv] -= posture_weight * posture_error

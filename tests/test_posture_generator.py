@@ -219,6 +219,27 @@ def test_clamp_torque_term_lowers_jaw_torque(robot, ladder_solution):
     assert weighted_torque < 0.1 * free
 
 
+def waist_turn_rad(problem, result):
+    """The waist's turn [rad] from the reference posture's attitude."""
+    rotation = pin.Quaternion(result.q[3:7]).toRotationMatrix()
+    reference = pin.Quaternion(problem.q_ref[3:7]).toRotationMatrix()
+    return float(np.linalg.norm(pin.log3(reference.T @ rotation)))
+
+
+def test_the_waist_attitude_weight_keeps_the_waist_upright(robot, ladder_solution):
+    spec, problem, result = ladder_solution
+    free = waist_turn_rad(problem, result)
+    weights = PostureWeights(base_orientation=(100.0, 100.0, 100.0))
+    weighted_problem, q_init = ladder_problem(robot, spec, DESCEND_STANCE, weights=weights)
+    weighted = generate_posture(weighted_problem, q_init)
+    assert weighted.status == "converged", weighted.status
+    check_statics(robot, weighted, weighted_problem)
+    upright = waist_turn_rad(weighted_problem, weighted)
+    print(f"waist turn from the reference: weight 1e-3: {np.degrees(free):.1f} deg, "
+          f"weight 100: {np.degrees(upright):.1f} deg")
+    assert upright < 0.5 * free
+
+
 # -- 4. unreachable --------------------------------------------------------------------------
 
 def test_unreachable_stance_reports_not_converged(robot):
@@ -245,6 +266,12 @@ def test_bad_input_raises(robot):
         ContactTarget(contact, "planar", pin.SE3.Identity(), turn_weight=-1.0)
     with pytest.raises(ControllerError, match="turn_weight needs the cylindrical model"):
         ContactTarget(contact, "planar", pin.SE3.Identity(), turn_weight=1.0)
+    floor = ContactTarget(contact, "planar", pin.SE3.Identity())
+    for weights, message in ((PostureWeights(base_orientation=(1.0, 1.0)), "3 weights"),
+                             (PostureWeights(base_orientation=(1.0, -1.0, 1.0)), ">= 0")):
+        with pytest.raises(ControllerError, match=message):
+            generate_posture(PostureProblem(robot, [floor], robot.half_sitting(),
+                                            weights=weights), robot.half_sitting())
 
 
 # -- 5. a joint's own torque fraction --------------------------------------------------------
