@@ -33,7 +33,6 @@ from expert.contacts import clamp_on_bar, sole_on_plane
 from expert.controller import Controller
 from expert.plan_execution import PlanExecution
 from expert.planner import plan_climb
-from expert.policy import expert_config
 from expert.tasks import ComTask, FrameOrientationTask, PostureTask
 from ladder_env.initial_posture import planned_qpos
 from models.hrp2 import GRIPPER_PRESETS
@@ -90,10 +89,12 @@ def mj_step_times(steps: int) -> np.ndarray:
 def hand_change_tick_times() -> tuple[np.ndarray, np.ndarray]:
     """(tick times [s], collision rows per tick) of the on-ladder hand change: the right clamp
     from rung 4 to rung 5 while the robot hangs from the left one, feet on rung 1 (the
-    iso14122 preset, the expert's plan; tests/test_expert_limb_transfer.py), from the planned
-    stance to the last state's end."""
+    iso14122 preset planned with the planner's default settings, as by
+    tests/test_expert_limb_transfer.py), from the planned stance to the last state's end."""
+    # The planner's default settings, as the test's: within the expert's budget this plan
+    # runs out of it at the repair of stance 14 (4994 of 5000 SQP iterations).
     plan = plan_climb(ladder_preset("iso14122"), jaw_stop_rad=GRIPPER_PRESETS["firm"].jaw_stop_rad,
-                      target_rung=2, settings=expert_config("LadderClimb-v0").planner)
+                      target_rung=2)
     start = next(i for i in range(1, len(plan.stances) - 1)
                  if plan.stances[i - 1].stance.surface("right_hand") == "rung_4"
                  and plan.stances[i + 1].stance.surface("right_hand") == "rung_5") - 1
