@@ -153,6 +153,12 @@ class PlannerSettings:
             ladder: a clamp turned mouth-down takes its bar from below, its approach passing
             under the bar it comes down to (LadderDescend-v0, firm, seed 0: a right grasp
             turned 81 degrees, its clamp stuck under rung 8, 35 mm short).
+        previous_posture_pull: in the one-by-one mode, each stance's reference posture is
+            moved this fraction of the way, [0, 1), towards the posture of the stance before
+            (``pin.interpolate``): the posture cost then pulls towards both, in that ratio,
+            and consecutive postures differ less where the contacts leave them the choice
+            (0: the stance's own reference alone). The repairs' and the global mode's windows
+            keep the stances' own references.
     """
 
     weights: PostureWeights = field(default_factory=PostureWeights)
@@ -169,6 +175,7 @@ class PlannerSettings:
     max_total_iterations: int | None = None
     transition_force_weight: float | None = None
     clamp_turn_rad: float | None = None
+    previous_posture_pull: float = 0.0
 
     def __post_init__(self) -> None:
         if self.max_iterations < 1 or self.global_max_iterations < 1:
@@ -187,6 +194,9 @@ class PlannerSettings:
         if self.clamp_turn_rad is not None and not 0.0 < self.clamp_turn_rad <= np.pi / 2:
             raise PlanningError(f"clamp_turn_rad {self.clamp_turn_rad!r} must be None or in "
                                 "(0, pi/2] rad")
+        if not 0.0 <= self.previous_posture_pull < 1.0:
+            raise PlanningError(f"previous_posture_pull {self.previous_posture_pull!r} must be "
+                                "in [0, 1)")
         if self.max_total_iterations is not None and self.max_total_iterations < 1:
             raise PlanningError(f"max_total_iterations {self.max_total_iterations} must be "
                                 ">= 1 or None")
@@ -545,6 +555,9 @@ def _solve_sequential(ctx: _Context, stances: list[Stance], q_start: np.ndarray 
                                                 into_region=rung_index(limb.surface) is not None)
             ctx.start_placements = dict(fixed)
         problem = ctx.problem(stance, fixed, released)
+        pull = ctx.settings.previous_posture_pull
+        if pull > 0 and q_previous is not None:
+            problem.q_ref = pin.interpolate(ctx.robot.model, problem.q_ref, q_previous, pull)
         inits.append(problem.q_ref)
         best = None
         for q_init in _initial_guesses(ctx, problem, inits, f"stance {index}",

@@ -313,6 +313,8 @@ def test_impossible_ladders_and_bad_input_are_refused():
     with pytest.raises(PlanningError, match=r"'LARM_JOINT5'\] = 1.5 must be in \(0, 1\]"):
         plan_climb(ISO, jaw_stop_rad=JAW_STOP,
                    settings=PlannerSettings(joint_torque_fractions={"LARM_JOINT5": 1.5}))
+    with pytest.raises(PlanningError, match=r"previous_posture_pull 1.0 must be in \[0, 1\)"):
+        PlannerSettings(previous_posture_pull=1.0)
 
 
 def test_a_transition_force_weight_moves_the_body_over_the_feet_before_a_hand_leaves(robot):
@@ -432,6 +434,29 @@ def test_a_held_clamp_stays_near_where_it_was_held(robot):
     assert costed.weights.held_turn > 0
     assert turns["free"] > 0.8  # measured: 1.00 (the bound)
     assert turns["costed"] < 0.4  # measured: 0.23
+
+
+def _mean_joint_step_rad(robot: RobotModel, plan: Plan) -> float:
+    """The mean norm [rad] of the joint change between consecutive stances' postures."""
+    postures = [stance.q for stance in plan.stances]
+    return float(np.mean([np.linalg.norm(pin.difference(robot.model, a, b)[6:])
+                          for a, b in zip(postures, postures[1:])]))
+
+
+def test_a_previous_posture_pull_makes_consecutive_postures_closer(robot):
+    """Each stance's reference posture moved halfway to the posture before: the mount's
+    postures move less from stance to stance, and the plan still passes the checker."""
+    stances = climbing_sequence(ISO, target_rung=4)[:6]
+    steps = {}
+    for pull in (0.0, 0.5):
+        plan = plan_stances(ISO, stances, jaw_stop_rad=JAW_STOP, robot=robot,
+                            settings=PlannerSettings(previous_posture_pull=pull),
+                            q_start=robot.half_sitting())
+        assert check_plan(plan, robot).passed
+        steps[pull] = _mean_joint_step_rad(robot, plan)
+    print(f"mean joint step between consecutive stances: {steps[0.0]:.3f} rad, "
+          f"{steps[0.5]:.3f} rad pulled halfway to the posture before")
+    assert steps[0.5] < 0.9 * steps[0.0]  # measured: 1.48 against 1.95 rad
 
 
 def test_the_expert_plan_does_not_turn_on_rounding():
