@@ -157,8 +157,9 @@ class PlannerSettings:
             moved this fraction of the way, [0, 1), towards the posture of the stance before
             (``pin.interpolate``): the posture cost then pulls towards both, in that ratio,
             and consecutive postures differ less where the contacts leave them the choice
-            (0: the stance's own reference alone). The repairs' and the global mode's windows
-            keep the stances' own references.
+            (0: the stance's own reference alone). A transition posture's reference moves as
+            far towards the midway posture between its two stances'. The repairs' and the
+            global mode's windows keep the stances' own references.
     """
 
     weights: PostureWeights = field(default_factory=PostureWeights)
@@ -597,6 +598,11 @@ def _solve_transition(ctx: _Context, stances: list[Stance],
     larger_problem, larger_result = solved[larger]
     placements = _frame_placements(ctx.robot, larger_result.q, larger_problem, union)
     problem = ctx.problem(union, placements)
+    pull = ctx.settings.previous_posture_pull
+    if pull > 0:
+        model = ctx.robot.model
+        between = pin.interpolate(model, solved[index - 1][1].q, solved[index][1].q, 0.5)
+        problem.q_ref = pin.interpolate(model, problem.q_ref, between, pull)
     if ctx.settings.transition_force_weight is not None:
         problem.weights = replace(problem.weights, force=ctx.settings.transition_force_weight)
     smaller = index if larger == index - 1 else index - 1

@@ -437,26 +437,24 @@ def test_a_held_clamp_stays_near_where_it_was_held(robot):
 
 
 def _mean_joint_step_rad(robot: RobotModel, plan: Plan) -> float:
-    """The mean norm [rad] of the joint change between consecutive stances' postures."""
-    postures = [stance.q for stance in plan.stances]
+    """The mean norm [rad] of the joint change between consecutive postures (each stance's
+    transition posture, then the stance's), the path the robot goes through."""
+    postures = [p.q for stance in plan.stances for p in (stance.transition, stance) if p]
     return float(np.mean([np.linalg.norm(pin.difference(robot.model, a, b)[6:])
                           for a, b in zip(postures, postures[1:])]))
 
 
-def test_a_previous_posture_pull_makes_consecutive_postures_closer(robot):
-    """Each stance's reference posture moved halfway to the posture before: the mount's
-    postures move less from stance to stance, and the plan still passes the checker."""
-    stances = climbing_sequence(ISO, target_rung=4)[:6]
-    steps = {}
-    for pull in (0.0, 0.5):
-        plan = plan_stances(ISO, stances, jaw_stop_rad=JAW_STOP, robot=robot,
-                            settings=PlannerSettings(previous_posture_pull=pull),
-                            q_start=robot.half_sitting())
-        assert check_plan(plan, robot).passed
-        steps[pull] = _mean_joint_step_rad(robot, plan)
-    print(f"mean joint step between consecutive stances: {steps[0.0]:.3f} rad, "
-          f"{steps[0.5]:.3f} rad pulled halfway to the posture before")
-    assert steps[0.5] < 0.9 * steps[0.0]  # measured: 1.48 against 1.95 rad
+def test_a_previous_posture_pull_makes_consecutive_postures_closer(robot, climb_plan):
+    """Each stance's reference posture moved halfway to the posture before (a transition's
+    halfway to the midway posture between its stances'): the climb's postures move less from
+    one to the next, and the plan still passes the checker."""
+    pulled = plan_climb(ISO, jaw_stop_rad=JAW_STOP, target_rung=4, robot=robot,
+                        settings=PlannerSettings(previous_posture_pull=0.5))
+    assert check_plan(pulled, robot).passed
+    free, halfway = _mean_joint_step_rad(robot, climb_plan), _mean_joint_step_rad(robot, pulled)
+    print(f"mean joint step between consecutive postures: {free:.3f} rad, {halfway:.3f} rad "
+          "pulled halfway to the posture before")
+    assert halfway < 0.85 * free  # measured: 0.56 against 0.77 rad
 
 
 def test_the_expert_plan_does_not_turn_on_rounding():
