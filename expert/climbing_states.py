@@ -347,12 +347,17 @@ class ClimbContext:
     def refresh_collision_pairs(self) -> None:
         """Every robot geom against every ladder shape, but each contact's own geoms against
         its surface (the QP's contacts and ``exempt``, as the planner's clearance pairs), and
-        the contact geoms of the limbs ``unloading`` against any."""
+        the contact geoms of the limbs ``unloading`` and of the QP's contacts against any: a
+        held contact's place is its contact rows' to keep, and a collision row on it can only
+        fight them (the model's held left clamp 23 mm into its stringer, 1.0 mm inside the
+        security distance with its palm and jaw, made the QP infeasible at every tick of the
+        next foot's transfer: tasks-v0's LadderClimb-v0, firm, seed 1000)."""
         pairs = clearance_pairs(self.collision.geometry, self.support(),
                                 also_touching=tuple(self.exempt))
         unloading = {geom for limb in self.unloading for geom in contact_geoms(limb)}
+        held = {geom for limb in self.support().contacts for geom in contact_geoms(limb)}
         self.collision.pairs = [(p.robot_geom, p.other_geom) for p in pairs
-                                if p.robot_geom not in unloading]
+                                if p.robot_geom not in unloading | held]
 
     def grip(self, hand: str) -> None:
         """Shuts the clamp of ``hand`` (a limb name) on its bar, under gripper force control
