@@ -412,25 +412,6 @@ def test_joint_limit_constraint_bounds(robot):
     assert np.all(bounds.lower <= bounds.upper)
 
 
-def test_a_joint_inside_its_security_range_is_held_not_pushed_out(robot):
-    """Inside d_s the damper's bound stops at zero velocity: the joint may stay where it is
-    (or leave), not go deeper; pushed out, the QP had no solution with the rest of its rows."""
-    q = robot.half_sitting()
-    model = robot.model
-    index_q, index_v = robot.body_joint_q[3], robot.body_joint_v[3]  # RLEG_JOINT3 (knee)
-    constraint = JointLimitConstraint(influence_rad=0.1, security_rad=0.01, damping=0.5)
-    row = list(robot.body_joint_v).index(index_v)
-    for limit, sign in ((model.upperPositionLimit[index_q], -1.0),
-                        (model.lowerPositionLimit[index_q], 1.0)):
-        q[index_q] = limit + sign * 0.004  # 0.004 rad from the limit, inside d_s
-        robot.update(q, np.zeros(robot.nv))
-        lower, upper = constraint.velocity_bounds(robot)
-        if sign < 0:  # near the upper limit: no speed towards it, any speed away
-            assert upper[row] == 0.0 and lower[row] == -model.velocityLimit[index_v]
-        else:
-            assert lower[row] == 0.0 and upper[row] == model.velocityLimit[index_v]
-
-
 # -- friction cones and objectives ------------------------------------------------------------
 
 

@@ -7,13 +7,6 @@ For each actuated joint, over one control period T:
 where d_low = q - q_min and d_up = q_max - q are the distances to the limits, d_i the distance
 at which the damper starts to act and d_s the security distance never entered; the damper
 terms apply only within d_i of a limit. They bound qdd directly (the QP's box).
-
-A joint found inside d_s (the model's posture put there by a reset, or a tick's overshoot) is
-held from going deeper, not pushed out: the damper's bound is clipped at zero velocity, as the
-collision dampers' are. Pushed out, a shoulder roll 0.006 rad from its limit, its clamp held
-against the stringer, made the QP infeasible at every tick of a foot's transfer, and the robot
-stood in its fallback until the transfer timed out (tasks-v0's LadderClimb-v0, firm, seed 1000:
-1007 failed ticks in a row, the right foot 307 mm short).
 """
 
 from __future__ import annotations
@@ -45,10 +38,10 @@ class JointLimitConstraint(Constraint):
         lower, upper = -v_max.copy(), v_max.copy()
         near_low = (q - q_min) < self.influence
         near_up = (q_max - q) < self.influence
-        lower[near_low] = np.maximum(lower[near_low], np.minimum(
-            -scale * ((q - q_min)[near_low] - self.security), 0.0))
-        upper[near_up] = np.minimum(upper[near_up], np.maximum(
-            scale * ((q_max - q)[near_up] - self.security), 0.0))
+        lower[near_low] = np.maximum(lower[near_low],
+                                     -scale * ((q - q_min)[near_low] - self.security))
+        upper[near_up] = np.minimum(upper[near_up],
+                                    scale * ((q_max - q)[near_up] - self.security))
         return lower, upper
 
     def compute_rows(self, context) -> VariableBounds:
