@@ -14,13 +14,14 @@ import gymnasium as gym
 import numpy as np
 import pinocchio as pin
 import pytest
-from planned_stance import expert_plan_of_first_hand_changes
+from planned_stance import expert_plan_of_first_hand_changes, start_in_stance
 
 import ladder_env  # noqa: F401
 from expert.climbing_states import HANDS, change_states
 from expert.fsm import DONE
 from expert.plan_execution import PlanExecution
 from expert.planner import plan_climb
+from expert.stance_problem import contact_geoms
 from ladder_env.initial_posture import planned_qpos
 from models.hrp2 import GRIPPER_PRESETS
 from models.ladder_spec import ladder_preset
@@ -160,3 +161,21 @@ def test_a_clamp_shut_on_the_ladder_is_loaded_before_its_contact_is_added(plan):
         assert after_shut == (f"add_{limb}" if standing else f"load_{limb}"), (index, names)
         seen.add(standing)
     assert seen == {True, False}  # the plan has both: the mount's grasps and the climb's
+
+
+def test_the_held_contacts_geoms_leave_the_collision_pairs(plan):
+    """On the ladder a held contact's geoms have no collision rows (its contact rows keep its
+    place; the model's held clamp inside its stringer made every QP of a foot's transfer
+    infeasible), while the rest of the limb keeps its rows against the ladder."""
+    index = next(i for i, s in enumerate(plan.stances)
+                 if len(s.contacts) == 4 and all(c.surface != "floor" for c in s.contacts))
+    env, obs, controller, context = start_in_stance("LadderClimb-v0", plan, index)
+    try:
+        context.refresh_collision_pairs()
+        pairs = set(context.collision.pairs)
+        held = {geom for limb in context.support().contacts for geom in contact_geoms(limb)}
+        assert len(held) == 10  # two soles, two clamps' palm, walls and jaw
+        assert not {robot_geom for robot_geom, _ in pairs} & held
+        assert ("l_forearm", "left_stringer") in pairs and ("r_shin", "rung_1") in pairs
+    finally:
+        env.close()
