@@ -352,12 +352,13 @@ class ClimbContext:
         fight them (the model's held left clamp 23 mm into its stringer, 1.0 mm inside the
         security distance with its palm and jaw, made the QP infeasible at every tick of the
         next foot's transfer: tasks-v0's LadderClimb-v0, firm, seed 1000)."""
-        pairs = clearance_pairs(self.collision.geometry, self.support(),
+        support = self.support()
+        pairs = clearance_pairs(self.collision.geometry, support,
                                 also_touching=tuple(self.exempt))
-        unloading = {geom for limb in self.unloading for geom in contact_geoms(limb)}
-        held = {geom for limb in self.support().contacts for geom in contact_geoms(limb)}
+        free_of_the_ladder = {geom for limb in (*self.unloading, *support.contacts)
+                              for geom in contact_geoms(limb)}
         self.collision.pairs = [(p.robot_geom, p.other_geom) for p in pairs
-                                if p.robot_geom not in unloading | held]
+                                if p.robot_geom not in free_of_the_ladder]
 
     def grip(self, hand: str) -> None:
         """Shuts the clamp of ``hand`` (a limb name) on its bar, under gripper force control
