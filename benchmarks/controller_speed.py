@@ -6,7 +6,9 @@ A tick is what the controller does every 5 ms: model update (kinematics, Jacobia
 nonlinear effects, CoM), task and constraint assembly, and the proxsuite solve (warm-started),
 then integration into the model's configuration. Contacts: both soles flat on the floor (2), plus
 the right clamp on a bar (3), plus the left one (4), and last 4 contacts with 10 collision pairs
-(distances from coal, all active); tasks: CoM, waist orientation, posture.
+(distances from coal, all active); tasks: CoM, waist orientation, posture. Each row is timed
+twice: as the controller solves it (the contacts' no-motion equalities eliminated,
+:mod:`expert.contact_null_space`) and with the full QP, and their ratio printed.
 The robot stands in LadderClimb-v0 and the controller runs in closed loop on it. Printed: median
 and 99th percentile [ms] of the tick, and of one ``mujoco.mj_step`` of the same scene (1 ms of
 physics; one control period is 5 of them), and their ratio. The seed paper reports about 1 ms
@@ -46,10 +48,12 @@ COLLISION_PAIRS = [("r_knee_cover", "rung_2"), ("l_knee_cover", "rung_2"), ("r_s
                    ("r_upper_arm", "right_stringer"), ("l_upper_arm", "left_stringer")]
 
 
-def tick_times(n_contacts: int, ticks: int, with_collisions: bool = False) -> np.ndarray:
+def tick_times(n_contacts: int, ticks: int, with_collisions: bool = False,
+               eliminate_contact_motion: bool = True) -> np.ndarray:
     env = gym.make("LadderClimb-v0")
     obs, _ = env.reset(seed=0)
     controller = Controller()
+    controller.qp.eliminate_contact_motion = eliminate_contact_motion
     controller.reset_standing(obs)
     robot = controller.robot
     contacts = [sole_on_plane("right_foot", "r", 1.0), sole_on_plane("left_foot", "l", 1.0),
@@ -133,12 +137,16 @@ def main() -> None:
     step = mj_step_times(args.ticks)
     step_median = np.median(step)
     print(f"{'contacts':<16}{'tick median [ms]':>18}{'tick p99 [ms]':>15}"
-          f"{'mj_step median [ms]':>21}{'tick / mj_step':>16}")
+          f"{'mj_step median [ms]':>21}{'tick / mj_step':>16}{'full QP median [ms]':>21}"
+          f"{'full / tick':>13}")
     for n, collisions in ((2, False), (3, False), (4, False), (4, True)):
         tick = tick_times(n, args.ticks, collisions)
+        # The same QP with the contacts' equalities kept as rows (no null-space elimination).
+        full = np.median(tick_times(n, args.ticks, collisions, eliminate_contact_motion=False))
         label = f"{n} + {len(COLLISION_PAIRS)} pairs" if collisions else str(n)
         print(f"{label:<16}{1e3 * np.median(tick):>18.3f}{1e3 * np.percentile(tick, 99):>15.3f}"
-              f"{1e3 * step_median:>21.3f}{np.median(tick) / step_median:>16.1f}")
+              f"{1e3 * step_median:>21.3f}{np.median(tick) / step_median:>16.1f}"
+              f"{1e3 * full:>21.3f}{full / np.median(tick):>13.2f}")
 
 
 if __name__ == "__main__":

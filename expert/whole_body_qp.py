@@ -16,6 +16,7 @@ import pinocchio as pin
 from models.deterministic_proxsuite import proxsuite
 
 from expert.constraints import Constraint, VariableBounds
+from expert.contact_null_space import eliminate_qdd_equalities
 from expert.contacts import Contact
 from expert.robot_model import RobotModel
 from expert.tasks import Task
@@ -152,14 +153,19 @@ class WholeBodyQP:
         dt: control period [s].
         lambda_weight: weight of ||lambda||^2 (keeps the Hessian positive definite).
         acceleration_weight: weight of ||qdd||^2, for the same reason.
+        eliminate_contact_motion: solve the contacts' no-motion equalities first and the QP
+            in their null space (:mod:`expert.contact_null_space`): the same solution, about
+            half the solver's time with four contacts. False solves the QP as stated.
     """
 
     def __init__(self, robot: RobotModel, dt: float, lambda_weight: float = 1e-6,
-                 acceleration_weight: float = 1e-6) -> None:
+                 acceleration_weight: float = 1e-6,
+                 eliminate_contact_motion: bool = True) -> None:
         self.robot = robot
         self.dt = dt
         self.lambda_weight = lambda_weight
         self.acceleration_weight = acceleration_weight
+        self.eliminate_contact_motion = eliminate_contact_motion
         self.tasks: dict[str, Task] = {}
         self.constraints: list[Constraint] = []
         self.contacts: dict[str, Contact] = {}
@@ -211,28 +217,43 @@ class WholeBodyQP:
         context = QPContext(robot, list(self.contacts.values()), self.dt)
         nv, n_x = robot.nv, context.n_x
         H, g = self._objective(context)
-        results = self._solve(H, g, [c.compute_rows(context) for c in self.constraints], nv, n_x)
-        x = None if results is None else np.asarray(results.x)
-        if (results is None or results.info.status != PROXQP_SOLVED
-                or not np.isfinite(x).all()):
+        x, iterations = self._solve(H, g, [c.compute_rows(context) for c in self.constraints],
+                                    nv, n_x)
+        if x is None:
             self.failed_in_a_row += 1
             return QPSolution(QPStatus.FAILED, np.zeros(nv), np.zeros(n_x - nv),
-                              np.zeros(nv - 6), 0 if results is None else int(results.info.iter))
+                              np.zeros(nv - 6), iterations)
         self.failed_in_a_row = 0
         qdd, lam = x[:nv], x[nv:]
         generalized = (robot.data.M @ qdd + robot.data.nle
                        - context.contact_force_jacobian_transpose() @ lam)
-        return QPSolution(QPStatus.SOLVED, qdd, lam, generalized[6:], int(results.info.iter),
-                          context)
+        return QPSolution(QPStatus.SOLVED, qdd, lam, generalized[6:], iterations, context)
 
-    def _solve(self, H, g, terms: list, nv: int, n_x: int):
-        """proxsuite's results for the objective and the constraints' terms (None if a row
-        has lower > upper), warm-started from the last solve of the same dimensions."""
-        A, b, C, lower, upper, l_box, u_box = _stack_constraints(terms, nv, n_x)
+    def _solve(self, H, g, terms: list, nv: int, n_x: int) -> tuple[np.ndarray | None, int]:
+        """(x, proxsuite's iterations) for the objective and the constraints' terms; x is None
+        when the QP has no solution or the solver did not find it (a row with lower > upper:
+        0 iterations)."""
+        problem = _stack_constraints(terms, nv, n_x)
+        A, b, C, lower, upper, l_box, u_box = problem
         if (lower > upper).any() or (l_box > u_box).any():
             # proxsuite reports such rows as solved while breaking them: no solution exists.
-            return None
-        dims = (n_x, A.shape[0], C.shape[0])
+            return None, 0
+        reduced = (eliminate_qdd_equalities(H, g, *problem, nv=nv, infinity=INFINITY)
+                   if self.eliminate_contact_motion else None)
+        if reduced is not None:
+            results = self._run_solver(*reduced[:9], reduced=True)
+            x = reduced.full_solution(np.asarray(results.x))
+        else:
+            results = self._run_solver(H, g, *problem, reduced=False)
+            x = np.asarray(results.x)
+        if results.info.status != PROXQP_SOLVED or not np.isfinite(x).all():
+            return None, int(results.info.iter)
+        return x, int(results.info.iter)
+
+    def _run_solver(self, H, g, A, b, C, lower, upper, l_box, u_box, reduced: bool):
+        """proxsuite's results, warm-started from the last solve of the same dimensions."""
+        n_x = H.shape[0]
+        dims = (n_x, A.shape[0], C.shape[0], reduced)
         failing = self.failed_in_a_row >= FAILED_SOLVES_BEFORE_CAP
         after_failure = self.failed_in_a_row > 0
         if dims != self._dims:
