@@ -187,7 +187,10 @@ class PostureWeights:
     robot's CoM kept over its feet: the rigid model stands at the edge of its soles, the
     compliant robot then tips over); held_turn: per rad^2 of a held clamp's turn about its bar
     from where it was held (the planner's ``held_target`` puts it on the target's
-    ``turn_weight``)."""
+    ``turn_weight``); joint_limit_margin: per rad^2 of an actuated joint's depth inside its
+    band of ``PostureProblem.joint_limit_margin_rad`` at either limit (the whole-body QP's
+    joint dampers slow a joint there, and a posture at its limit leaves the controller no
+    room to move it the other way)."""
 
     posture: float = 1.0
     base: float = 1e-3
@@ -198,6 +201,7 @@ class PostureWeights:
     contact_penalty: float = 1e4
     com_centering: float = 100.0
     held_turn: float = 0.0
+    joint_limit_margin: float = 0.0
 
 
 @dataclass
@@ -222,6 +226,9 @@ class PostureProblem:
             whose torque is the hand's force times where the bar sits in the loose clamp).
         com_over_frames: frames whose mean the CoM is drawn over, horizontally, with the
             weight ``weights.com_centering`` (e.g. both soles of a standing stance).
+        joint_limit_margin_rad: the band at each joint limit [rad] that the weight
+            ``weights.joint_limit_margin`` keeps postures out of (softly: a posture that
+            needs a joint there still has it).
     """
 
     robot: RobotModel
@@ -237,6 +244,17 @@ class PostureProblem:
     torque_fraction: float = 1.0
     joint_torque_fractions: dict[str, float] = field(default_factory=dict)
     com_over_frames: tuple[str, ...] = ()
+    joint_limit_margin_rad: float = 0.1
+
+    def joint_limit_band_depths(self, q: np.ndarray) -> np.ndarray:
+        """(nv - 6,) how far [rad] each actuated joint of ``q`` lies inside the band of
+        ``joint_limit_margin_rad`` at its lower limit (> 0), at its upper one (< 0), or 0:
+        the joint motion that takes it out of the band."""
+        model = self.robot.model
+        margin = self.joint_limit_margin_rad
+        low = model.lowerPositionLimit[7:] + margin - q[7:]
+        high = q[7:] - (model.upperPositionLimit[7:] - margin)
+        return np.maximum(low, 0.0) - np.maximum(high, 0.0)
 
     def effort_limit(self) -> np.ndarray:
         """(nv - 6,) the actuated joints' torque bounds the posture keeps [N m]."""
@@ -584,6 +602,10 @@ def _check_problem(problem: PostureProblem, q_init: np.ndarray) -> None:
     if not 0.0 < problem.torque_fraction <= 1.0:
         raise ControllerError(f"torque_fraction {problem.torque_fraction} must be in (0, 1]")
     check_joint_torque_fractions(robot, problem.joint_torque_fractions, ControllerError)
+    if not (problem.joint_limit_margin_rad >= 0 and problem.weights.joint_limit_margin >= 0):
+        raise ControllerError(
+            f"joint_limit_margin_rad {problem.joint_limit_margin_rad!r} and weights."
+            f"joint_limit_margin {problem.weights.joint_limit_margin!r} must be >= 0")
     names = [t.contact.name for t in problem.contacts]
     if len(set(names)) != len(names):
         raise ControllerError(f"contact names must be unique, got {names}")
@@ -689,6 +711,11 @@ def _stance_block(problem: PostureProblem, q: np.ndarray, lam: np.ndarray,
         offset, jacobian = _com_offset_terms(problem)
         H[:nv, :nv] += w.com_centering * jacobian.T @ jacobian
         g[:nv] += w.com_centering * jacobian.T @ offset
+    if w.joint_limit_margin > 0:
+        depth = problem.joint_limit_band_depths(q)
+        banded = np.flatnonzero(depth)
+        H[6 + banded, 6 + banded] += w.joint_limit_margin
+        g[6 + banded] -= w.joint_limit_margin * depth[banded]
     for target in targets:
         if target.turn_weight > 0:
             turn, row = _turn_terms(robot, target)
