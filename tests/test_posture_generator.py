@@ -240,6 +240,35 @@ def test_the_waist_attitude_weight_keeps_the_waist_upright(robot, ladder_solutio
     assert upright < 0.5 * free
 
 
+def joints_near_limits(robot, q, within_rad):
+    """Names of the actuated joints of ``q`` within ``within_rad`` of a limit."""
+    model = robot.model
+    distance = np.minimum(q[7:] - model.lowerPositionLimit[7:],
+                          model.upperPositionLimit[7:] - q[7:])
+    return [model.names[2 + int(i)] for i in np.flatnonzero(distance < within_rad)]
+
+
+def test_a_joint_limit_margin_keeps_the_posture_off_its_joint_limits(robot, ladder_solution):
+    """The ladder stance puts joints at their limits (the shoulder rolls at the chest, as in
+    most planned stances); weighted out of a 0.1 rad band at each limit, the posture keeps
+    them off, and it still meets the stance."""
+    spec, problem, result = ladder_solution
+    at_limits = joints_near_limits(robot, result.q, 0.02)
+    assert at_limits, "the stance should put joints at their limits"
+    weights = PostureWeights(joint_limit_margin=100.0)
+    weighted_problem, q_init = ladder_problem(robot, spec, DESCEND_STANCE, weights=weights)
+    assert weighted_problem.joint_limit_margin_rad == pytest.approx(0.1)
+    weighted = generate_posture(weighted_problem, q_init)
+    assert weighted.status == "converged", weighted.status
+    check_statics(robot, weighted, weighted_problem)
+    kept_off = joints_near_limits(robot, weighted.q, 0.02)
+    depth = weighted_problem.joint_limit_band_depths(weighted.q)
+    print(f"joints within 0.02 rad of a limit: {at_limits} free, {kept_off} weighted; deepest "
+          f"in the band weighted {np.abs(depth).max():.3f} rad")
+    assert len(kept_off) < len(at_limits)
+    assert np.abs(depth).max() < np.abs(problem.joint_limit_band_depths(result.q)).max()
+
+
 # -- 4. unreachable --------------------------------------------------------------------------
 
 def test_unreachable_stance_reports_not_converged(robot):
@@ -268,7 +297,9 @@ def test_bad_input_raises(robot):
         ContactTarget(contact, "planar", pin.SE3.Identity(), turn_weight=1.0)
     floor = ContactTarget(contact, "planar", pin.SE3.Identity())
     for weights, message in ((PostureWeights(base_orientation=(1.0, 1.0)), "3 weights"),
-                             (PostureWeights(base_orientation=(1.0, -1.0, 1.0)), ">= 0")):
+                             (PostureWeights(base_orientation=(1.0, -1.0, 1.0)), ">= 0"),
+                             (PostureWeights(joint_limit_margin=-1.0),
+                              "joint_limit_margin -1.0 must be >= 0")):
         with pytest.raises(ControllerError, match=message):
             generate_posture(PostureProblem(robot, [floor], robot.half_sitting(),
                                             weights=weights), robot.half_sitting())
