@@ -9,8 +9,9 @@ cost and its other rows; the bounds on qdd (the joint-limit dampers) become rows
 its box. For four contacts (24 no-motion rows, nv = 36) the solver's KKT system shrinks from
 160 to 112 unknowns (n + n_eq), and its solve halves (benchmarks/controller_speed.py).
 
-Not used when J loses rank (an arm stretched to its singularity): the caller solves the full
-QP, whose solver then tells a consistent equality from an impossible one.
+Not used when J loses rank (an arm stretched to its singularity), nor when a row the contacts
+make constant is broken: the caller solves the full QP, whose solver then tells a consistent
+equality from an impossible one. The rows the contacts make constant and that hold are left out.
 """
 
 from __future__ import annotations
@@ -22,6 +23,15 @@ from scipy.linalg import lapack
 
 # |R_ii| of J^T's QR below this, relative to the largest, is a lost rank.
 RANK_TOLERANCE = 1e-9
+# A row whose norm in y falls below this fraction of its norm in x constrains nothing the
+# contacts leave free (a collision pair of a held sole: its distance moves as the contact
+# does): it is a constant, met or not. Left in, its rounding-level coefficients (1e-19) were
+# scaled up by proxsuite's equilibration, and a QP the full form solves in 11 iterations ran
+# out of 4000 (LadderClimb-v0, firm, tasks-v0 seed 1007).
+CONSTANT_ROW_TOLERANCE = 1e-9
+# A constant row broken by more than this [the row's units] makes the QP infeasible: the full
+# QP is then solved, and its solver says so.
+CONSTANT_ROW_SLACK = 1e-6
 
 
 class ReducedQP(NamedTuple):
@@ -105,6 +115,15 @@ def eliminate_qdd_equalities(H, g, A, b, C, lower, upper, l_box, u_box, nv: int,
     C_shift = np.concatenate([C[:, :nv] @ qdd_particular, qdd_particular[bounded]])
     lower_reduced = np.concatenate([lower, l_box[bounded]]) - C_shift
     upper_reduced = np.concatenate([upper, u_box[bounded]]) - C_shift
+    norm_in_x = np.concatenate([np.linalg.norm(C, axis=1), np.ones(bounded.size)])
+    constant = np.linalg.norm(C_reduced, axis=1) <= CONSTANT_ROW_TOLERANCE * norm_in_x
+    if constant.any():
+        if (lower_reduced[constant].max() > CONSTANT_ROW_SLACK
+                or upper_reduced[constant].min() < -CONSTANT_ROW_SLACK):
+            return None
+        kept_rows = ~constant
+        C_reduced = C_reduced[kept_rows]
+        lower_reduced, upper_reduced = lower_reduced[kept_rows], upper_reduced[kept_rows]
     l_box_reduced = np.concatenate([np.full(nz, -infinity), l_box[nv:]])
     u_box_reduced = np.concatenate([np.full(nz, infinity), u_box[nv:]])
     return ReducedQP(H_reduced, g_reduced, A_reduced, b_reduced, C_reduced, lower_reduced,

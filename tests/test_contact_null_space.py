@@ -100,3 +100,30 @@ def test_the_controllers_qp_solves_the_same_with_and_without_elimination():
     total = {name: f.sum(axis=0) for name, f in reduced.point_forces.items()}
     for name, force in full.point_forces.items():
         np.testing.assert_allclose(total[name], force.sum(axis=0), atol=0.05)  # [N]
+
+
+def with_row_the_contacts_fix(lower_offset: float) -> tuple[list[np.ndarray], int]:
+    """The recorded QP with one more inequality row, a no-motion row's own qdd (the contacts
+    fix its value, as they fix a held sole's distance to its rung): ``row qdd >= its fixed
+    value + lower_offset``. Returns the problem and the row's index."""
+    H, g, A, b, C, lower, upper, l_box, u_box = recorded_qp()
+    contact_row = np.flatnonzero(qdd_only_rows(A, NV))[0]
+    C = np.vstack([C, A[contact_row]])
+    lower = np.append(lower, b[contact_row] + lower_offset)
+    upper = np.append(upper, INFINITY)
+    return [H, g, A, b, C, lower, upper, l_box, u_box], C.shape[0] - 1
+
+
+def test_a_row_the_contacts_fix_is_left_out_when_it_holds():
+    problem, _ = with_row_the_contacts_fix(-1e-3)
+    plain = eliminate_qdd_equalities(*recorded_qp(), nv=NV, infinity=INFINITY)
+    reduced = eliminate_qdd_equalities(*problem, nv=NV, infinity=INFINITY)
+    # In y its coefficients are rounding (1e-19): kept, proxsuite's scaling blew them up.
+    assert reduced.C.shape[0] == plain.C.shape[0]
+    np.testing.assert_allclose(reduced.full_solution(solve(*reduced[:9])), solve(*problem),
+                               atol=1e-6)
+
+
+def test_a_row_the_contacts_fix_that_breaks_leaves_the_qp_to_the_full_solver():
+    problem, _ = with_row_the_contacts_fix(+1e-3)
+    assert eliminate_qdd_equalities(*problem, nv=NV, infinity=INFINITY) is None
