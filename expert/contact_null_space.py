@@ -63,7 +63,9 @@ def qdd_only_rows(A: np.ndarray, nv: int) -> np.ndarray:
 def eliminate_qdd_equalities(H, g, A, b, C, lower, upper, l_box, u_box, nv: int,
                              infinity: float) -> ReducedQP | None:
     """The QP over x = [qdd (nv), lambda] with its qdd-only equality rows eliminated; None when
-    there are none or they lose rank. Bounds on qdd with both ends at +-``infinity`` stay out."""
+    there are none, when they lose rank, or when an inequality they make constant is broken
+    (the full QP is then the one to solve). Bounds on qdd with both ends at +-``infinity``
+    stay out."""
     eliminated = qdd_only_rows(A, nv)
     J, b_J = A[eliminated, :nv], b[eliminated]
     r = J.shape[0]
