@@ -49,6 +49,11 @@ class ReducedQP(NamedTuple):
     null_basis: np.ndarray  # N (nv, nz)
     qdd_particular: np.ndarray  # qdd_0 (nv,)
 
+    def solver_inputs(self) -> tuple[np.ndarray, ...]:
+        """(H, g, A, b, C, lower, upper, l_box, u_box), in proxsuite's order."""
+        return (self.H, self.g, self.A, self.b, self.C, self.lower, self.upper, self.l_box,
+                self.u_box)
+
     def full_solution(self, y: np.ndarray) -> np.ndarray:
         """x = [qdd_0 + N z, lambda] of the reduced solution y = [z, lambda]."""
         nz = self.null_basis.shape[1]
@@ -87,7 +92,6 @@ def eliminate_qdd_equalities(H, g, A, b, C, lower, upper, l_box, u_box, nv: int,
     qdd_particular = Q[:, :r] @ lapack.dtrtrs(R, b_J, trans=1)[0]
     N = Q[:, r:]
     nz = nv - r
-
     n_y = H.shape[0] - r  # y = [z (nz), lambda]
 
     # The cost over y = T^T x, T = blockdiag(N, I): T^T H T and T^T (g + H x_0).

@@ -241,7 +241,7 @@ class WholeBodyQP:
         reduced = (eliminate_qdd_equalities(H, g, *problem, nv=nv, infinity=INFINITY)
                    if self.eliminate_contact_motion else None)
         if reduced is not None:
-            results = self._run_solver(*reduced[:9], reduced=True)
+            results = self._run_solver(*reduced.solver_inputs(), reduced=True)
             x = reduced.full_solution(np.asarray(results.x))
         else:
             results = self._run_solver(H, g, *problem, reduced=False)

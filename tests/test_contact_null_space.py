@@ -47,7 +47,7 @@ def test_the_reduced_qp_has_the_full_qps_solution():
     assert eliminated >= 12  # two soles' no-motion rows at least
     assert reduced.H.shape[0] == H.shape[0] - eliminated
     x_full = solve(*problem)
-    x = reduced.full_solution(solve(*reduced[:9]))
+    x = reduced.full_solution(solve(*reduced.solver_inputs()))
     np.testing.assert_allclose(x, x_full, atol=1e-6)
     # The eliminated equalities hold to rounding; the other rows and bounds as in the full QP.
     np.testing.assert_allclose(A @ x, b, atol=1e-9)
@@ -102,28 +102,28 @@ def test_the_controllers_qp_solves_the_same_with_and_without_elimination():
         np.testing.assert_allclose(total[name], force.sum(axis=0), atol=0.05)  # [N]
 
 
-def with_row_the_contacts_fix(lower_offset: float) -> tuple[list[np.ndarray], int]:
+def with_row_the_contacts_fix(lower_offset: float) -> list[np.ndarray]:
     """The recorded QP with one more inequality row, a no-motion row's own qdd (the contacts
     fix its value, as they fix a held sole's distance to its rung): ``row qdd >= its fixed
-    value + lower_offset``. Returns the problem and the row's index."""
+    value + lower_offset``."""
     H, g, A, b, C, lower, upper, l_box, u_box = recorded_qp()
     contact_row = np.flatnonzero(qdd_only_rows(A, NV))[0]
     C = np.vstack([C, A[contact_row]])
     lower = np.append(lower, b[contact_row] + lower_offset)
     upper = np.append(upper, INFINITY)
-    return [H, g, A, b, C, lower, upper, l_box, u_box], C.shape[0] - 1
+    return [H, g, A, b, C, lower, upper, l_box, u_box]
 
 
 def test_a_row_the_contacts_fix_is_left_out_when_it_holds():
-    problem, _ = with_row_the_contacts_fix(-1e-3)
+    problem = with_row_the_contacts_fix(-1e-3)
     plain = eliminate_qdd_equalities(*recorded_qp(), nv=NV, infinity=INFINITY)
     reduced = eliminate_qdd_equalities(*problem, nv=NV, infinity=INFINITY)
     # In y its coefficients are rounding (1e-19): kept, proxsuite's scaling blew them up.
     assert reduced.C.shape[0] == plain.C.shape[0]
-    np.testing.assert_allclose(reduced.full_solution(solve(*reduced[:9])), solve(*problem),
+    np.testing.assert_allclose(reduced.full_solution(solve(*reduced.solver_inputs())), solve(*problem),
                                atol=1e-6)
 
 
 def test_a_row_the_contacts_fix_that_breaks_leaves_the_qp_to_the_full_solver():
-    problem, _ = with_row_the_contacts_fix(+1e-3)
+    problem = with_row_the_contacts_fix(+1e-3)
     assert eliminate_qdd_equalities(*problem, nv=NV, infinity=INFINITY) is None
