@@ -77,10 +77,10 @@ def eliminate_qdd_equalities(H, g, A, b, C, lower, upper, l_box, u_box, nv: int,
     if r == 0 or r >= nv:
         return None
     # J^T = Q [R; 0], Householder QR through LAPACK itself: numpy's qr wrapper alone took
-    # longer than the factorization of this 36 x 24 matrix.
+    # longer than the factorization of this 36 x 24 matrix. R is the reflectors' upper
+    # triangle, which is all dtrtrs reads.
     reflectors, tau, _, info = lapack.dgeqrf(J.T)
-    R = np.triu(reflectors[:r])
-    diagonal = np.abs(np.diag(R))
+    diagonal = np.abs(reflectors.diagonal())
     if info != 0 or diagonal.min() <= RANK_TOLERANCE * diagonal.max():
         return None
     square = np.zeros((nv, nv), order="F")
@@ -89,19 +89,23 @@ def eliminate_qdd_equalities(H, g, A, b, C, lower, upper, l_box, u_box, nv: int,
     if info != 0:
         return None
     # J qdd_0 = b_J with qdd_0 in range(J^T) = span(Q[:, :r]): R^T w = b_J, qdd_0 = Q_r w.
-    qdd_particular = Q[:, :r] @ lapack.dtrtrs(R, b_J, trans=1)[0]
+    qdd_particular = Q[:, :r] @ lapack.dtrtrs(reflectors[:r], b_J, trans=1)[0]
     N = Q[:, r:]
     nz = nv - r
     n_y = H.shape[0] - r  # y = [z (nz), lambda]
 
-    # The cost over y = T^T x, T = blockdiag(N, I): T^T H T and T^T (g + H x_0).
+    # The cost over y = T^T x, T = blockdiag(N, I): T^T H T and T^T (g + H x_0), block by
+    # block (the tasks' H has no qdd-lambda block; its products cost nothing then).
     H_reduced = np.empty((n_y, n_y))
-    H_qN = H[:, :nv] @ N  # (n_x, nz)
-    H_reduced[:nz] = N.T @ np.hstack([H_qN[:nv], H[:nv, nv:]])
-    H_reduced[nz:, :nz] = H_qN[nv:]
+    H_qq_N = H[:nv, :nv] @ N
+    H_reduced[:nz, :nz] = N.T @ H_qq_N
+    np.matmul(N.T, H[:nv, nv:], out=H_reduced[:nz, nz:])
+    np.matmul(H[nv:, :nv], N, out=H_reduced[nz:, :nz])
     H_reduced[nz:, nz:] = H[nv:, nv:]
     g_shifted = g + H[:, :nv] @ qdd_particular
-    g_reduced = np.concatenate([N.T @ g_shifted[:nv], g_shifted[nv:]])
+    g_reduced = np.empty(n_y)
+    np.matmul(N.T, g_shifted[:nv], out=g_reduced[:nz])
+    g_reduced[nz:] = g_shifted[nv:]
 
     def rows_in_y(M: np.ndarray, out: np.ndarray) -> np.ndarray:
         np.matmul(M[:, :nv], N, out=out[:, :nz])
@@ -121,8 +125,11 @@ def eliminate_qdd_equalities(H, g, A, b, C, lower, upper, l_box, u_box, nv: int,
     C_shift = np.concatenate([C[:, :nv] @ qdd_particular, qdd_particular[bounded]])
     lower_reduced = np.concatenate([lower, l_box[bounded]]) - C_shift
     upper_reduced = np.concatenate([upper, u_box[bounded]]) - C_shift
-    norm_in_x = np.concatenate([np.linalg.norm(C, axis=1), np.ones(bounded.size)])
-    constant = np.linalg.norm(C_reduced, axis=1) <= CONSTANT_ROW_TOLERANCE * norm_in_x
+    # Squared row norms, in y and in x (a bound's row is a unit one in x).
+    norm2_in_x = np.ones(n_in + bounded.size)
+    norm2_in_x[:n_in] = np.einsum("ij,ij->i", C, C)
+    norm2_in_y = np.einsum("ij,ij->i", C_reduced, C_reduced)
+    constant = norm2_in_y <= CONSTANT_ROW_TOLERANCE ** 2 * norm2_in_x
     if constant.any():
         if (lower_reduced[constant].max() > CONSTANT_ROW_SLACK
                 or upper_reduced[constant].min() < -CONSTANT_ROW_SLACK):
@@ -130,7 +137,11 @@ def eliminate_qdd_equalities(H, g, A, b, C, lower, upper, l_box, u_box, nv: int,
         kept_rows = ~constant
         C_reduced = C_reduced[kept_rows]
         lower_reduced, upper_reduced = lower_reduced[kept_rows], upper_reduced[kept_rows]
-    l_box_reduced = np.concatenate([np.full(nz, -infinity), l_box[nv:]])
-    u_box_reduced = np.concatenate([np.full(nz, infinity), u_box[nv:]])
+    l_box_reduced = np.empty(n_y)
+    l_box_reduced[:nz] = -infinity
+    l_box_reduced[nz:] = l_box[nv:]
+    u_box_reduced = np.empty(n_y)
+    u_box_reduced[:nz] = infinity
+    u_box_reduced[nz:] = u_box[nv:]
     return ReducedQP(H_reduced, g_reduced, A_reduced, b_reduced, C_reduced, lower_reduced,
                      upper_reduced, l_box_reduced, u_box_reduced, N, qdd_particular)
