@@ -856,6 +856,15 @@ FOOT_DESCENT_LIFT_M = 0.015  # a sole going down leaves its rung this high befor
 # LadderClimb-v0, firm, tasks-v0, three of five blocked foot transfers stopped 20-30 mm short,
 # the model's shin on its security distance under the rung above.)
 SOLE_LENGTH_SLACK_M = 0.035
+# ... or that far ahead of it, up to this [m]: the rung still 10 mm ahead of the sole site (the
+# ankle's axis). LadderClimb-v0, firm, tasks-v0 seed 1006: the right sole stopped 16 mm ahead
+# of its approach's start, 33 mm below it, 7 mm over its rung, the model's hip pitch at its
+# limit.
+SOLE_AHEAD_SLACK_M = 0.02
+# A sole stopped below its approach's start but at least this high [m] over its planned place
+# on the rung is over the rung: it may land from there, straight down (LadderClimb-v0, firm,
+# tasks-v0: seeds 1005, 1006 and 1007 stopped 7-16 mm over their rungs, 24-37 mm short).
+FOOT_LANDING_CLEARANCE_M = 0.005
 # A clamp leaves, and approaches, its bar from this far behind it: past the wide-open lip
 # (about 7.5 cm from the bar's axis in the cavity to clear of the lip's tip, plus a margin);
 # 16 cm left the arm of a standing robot, which must lean on its other hand, no reach.
@@ -956,14 +965,33 @@ def sole_length_shortfall(target: PlannedContact, here: np.ndarray, place: np.nd
                           ) -> float | None:
     """How far [m] a sole at ``here`` (its site, world) is behind ``place`` (its planned place
     over ``target``'s rung, or the approach's start above it) along the sole's length (its x
-    axis), when it may land that far behind: at most SOLE_LENGTH_SLACK_M, or ahead (0: none to
-    make up). None for a limb that is no sole bound for a rung, or a sole farther behind."""
+    axis), negative ahead of it, when it may land there: at most SOLE_LENGTH_SLACK_M behind,
+    SOLE_AHEAD_SLACK_M ahead. None for a limb that is no sole bound for a rung, or a sole
+    farther off."""
     if not target.limb.endswith("foot") or rung_index(target.surface) is None:
         return None
     behind = float((place - here) @ target.placement_world[:3, 0])
-    if behind > SOLE_LENGTH_SLACK_M:
+    if not -SOLE_AHEAD_SLACK_M <= behind <= SOLE_LENGTH_SLACK_M:
         return None
-    return max(behind, 0.0)
+    return behind
+
+
+def sole_may_land(target: PlannedContact, here: np.ndarray, approach_start: np.ndarray,
+                  reach_m: float, along_rung: bool) -> bool:
+    """Whether a sole whose transfer stopped at ``here`` (its site, sensed, world), off
+    ``approach_start`` (above its place over ``target``'s rung), may land from there: off that
+    start along its length within the slacks (:func:`sole_length_shortfall`), below it while
+    still FOOT_LANDING_CLEARANCE_M over its planned place, and within ``reach_m`` [m] of it in
+    the other directions (but along the rung, ``along_rung``). False for any other limb."""
+    shortfall = sole_length_shortfall(target, here, approach_start)
+    if shortfall is None:
+        return False
+    miss = approach_start - here - shortfall * target.placement_world[:3, 0]
+    if along_rung:
+        miss[1] = 0.0
+    if here[2] - target.placement_world[2, 3] >= FOOT_LANDING_CLEARANCE_M:
+        miss[2] = min(miss[2], 0.0)  # below the approach's start, over the rung
+    return float(np.linalg.norm(miss)) <= reach_m
 
 
 def hand_waypoints(ladder: LadderSpec, here: pin.SE3, target: PlannedContact
@@ -1051,9 +1079,9 @@ class Transfer(TimedState):
     posture). Done when the last waypoint is reached within ``reach_m`` (None: 30 mm for a
     clamp on the ladder, where its orientation also weighs less while it is carried, 15 mm
     otherwise: see LADDER_HAND_POSITION_WEIGHT);
-    a sole stopped over its rung then may land short of its place along its length
-    (:func:`sole_length_shortfall`); else "transfer_blocked" after ``timeout_s`` beyond the
-    path's time; "grasp_lost: <hand> ..."
+    a sole stopped over its rung then may land off its place along its length, or from below
+    its approach's start (:func:`sole_may_land`); else "transfer_blocked" after ``timeout_s``
+    beyond the path's time; "grasp_lost: <hand> ..."
     as soon as a clamp the robot holds by opens (:class:`GraspLossWatch`), the limb stopped
     where it is (``lost_limb`` names the clamp)."""
 
@@ -1182,23 +1210,12 @@ class Transfer(TimedState):
             if error <= self.reach:
                 return True
             if self.elapsed_s - self.held_s >= self.segment_s * segments + self.timeout_s:
-                if self._lands_short(here, miss, along_rung):
-                    return True  # the approach goes down from there (sole_length_shortfall)
+                if sole_may_land(self.target, here, self.waypoints[-1], self.reach,
+                                 along_rung):
+                    return True  # the approach goes down from there (sole_may_land)
                 self._output = f"transfer_blocked: {self.limb} {error * 1e3:.0f} mm short"
                 return True
         return False
-
-    def _lands_short(self, here: np.ndarray, miss: np.ndarray, along_rung: bool) -> bool:
-        """Whether a sole stopped at ``here`` (sensed), ``miss`` from its approach's start,
-        may land there: behind that start along its length within SOLE_LENGTH_SLACK_M,
-        within reach of it in the other directions (but along the rung, ``along_rung``)."""
-        shortfall = sole_length_shortfall(self.target, here, self.waypoints[-1])
-        if shortfall is None:
-            return False
-        miss = miss - shortfall * self.target.placement_world[:3, 0]
-        if along_rung:
-            miss[1] = 0.0
-        return float(np.linalg.norm(miss)) <= self.reach
 
 
 class Approach(TimedState):
@@ -1237,8 +1254,8 @@ class Approach(TimedState):
                                                       float(self.begin[1])):
             goal[1] = self.begin[1]  # straight down onto the rung, where the sole is along it
         shortfall = sole_length_shortfall(self.target, self.begin, goal)
-        if shortfall is not None and shortfall > LIMB_TRANSFER_REACH_M:
-            # A transfer stopped short over the rung (Transfer._lands_short): straight down.
+        if shortfall is not None and abs(shortfall) > LIMB_TRANSFER_REACH_M:
+            # A transfer stopped off its place over the rung (sole_may_land): straight down.
             goal -= shortfall * self.target.placement_world[:3, 0]
         direction = goal - self.begin
         self.length = float(np.linalg.norm(direction))

@@ -1,19 +1,25 @@
 """The free limbs' paths (expert.climbing_states.foot_waypoints): a sole carried from one rung
 to the next keeps its side clear of the stringers until it is carried over its rung; a sole
 bound for a rung may land where it is along the rung, on its own side, clear of the stringer
-(sole_along_rung_slack), and short of its place along its length (sole_length_shortfall)."""
+(sole_along_rung_slack), off its place along its length (sole_length_shortfall), and from
+below its approach's start while over its rung (sole_may_land)."""
 
 import numpy as np
 import pytest
 
 from expert.climbing_states import (
+    FOOT_LANDING_CLEARANCE_M,
     FOOT_LIFT_M,
     FOOT_SWING_CLEARANCE_M,
+    LIMB_TRANSFER_REACH_M,
+    SOLE_AHEAD_SLACK_M,
     SOLE_LENGTH_SLACK_M,
+    approach_offset,
     foot_waypoints,
     sole_along_rung_slack,
     sole_clear_x,
     sole_length_shortfall,
+    sole_may_land,
 )
 from expert.stance_problem import SOLE_EDGE_MARGIN_M, SOLE_MIN_Y_M
 from expert.plan import PlannedContact
@@ -93,7 +99,9 @@ def test_a_sole_lands_short_of_its_place_along_its_length_only_within_the_slack(
     place = target.placement_world[:3, 3]
     along = target.placement_world[:3, 0]
     assert sole_length_shortfall(target, place - 0.025 * along, place) == pytest.approx(0.025)
-    assert sole_length_shortfall(target, place + 0.01 * along, place) == 0.0  # ahead: none
+    assert sole_length_shortfall(target, place + 0.01 * along, place) == pytest.approx(-0.01)
+    too_far_ahead = place + (SOLE_AHEAD_SLACK_M + 0.002) * along
+    assert sole_length_shortfall(target, too_far_ahead, place) is None
     sideways = place - 0.02 * along + [0.0, 0.03, 0.01]  # only the length counts here
     assert sole_length_shortfall(target, sideways, place) == pytest.approx(0.02)
     too_far = place - (SOLE_LENGTH_SLACK_M + 0.002) * along
@@ -101,6 +109,7 @@ def test_a_sole_lands_short_of_its_place_along_its_length_only_within_the_slack(
     # The slack keeps the planned rung under the sole, well inside its toe.
     rung_ahead = ladder.rung_center(2)[0] - place[0]
     assert hrp2_spec.SOLE_FRONT_M - (rung_ahead + SOLE_LENGTH_SLACK_M) > 0.05
+    assert rung_ahead - SOLE_AHEAD_SLACK_M > 0.009  # ahead of the sole site (the ankle's axis)
     clamp = PlannedContact("right_hand", "rung_2", "clamp_on_bar", "cylindrical", "r_gripper",
                            target.points_in_frame, target.normals_in_frame,
                            target.forces_world, target.placement_world, 1.0)
@@ -109,3 +118,36 @@ def test_a_sole_lands_short_of_its_place_along_its_length_only_within_the_slack(
                               target.points_in_frame, target.normals_in_frame,
                               target.forces_world, target.placement_world, 1.0)
     assert sole_length_shortfall(on_floor, place - 0.02 * along, place) is None
+
+
+def test_a_sole_stopped_below_its_approach_start_lands_only_while_over_its_rung():
+    """LadderClimb-v0 (firm, tasks-v0 seed 1006): the right sole's transfer onto rung 1
+    stopped 16 mm ahead of its approach's start and 33 mm below it, 7 mm over its place on
+    the rung, the model's hip pitch at its limit; with nothing else wrong, it lands from
+    there. On the rung (below the clearance), under it, or off sideways, it does not."""
+    ladder = ladder_preset("iso14122")
+    target = sole_on_rung(ladder, 1, -climbing_foot_half_spacing(ladder))
+    place = target.placement_world[:3, 3]
+    start = place + approach_offset(target.limb, target.placement_world)
+    along = target.placement_world[:3, 0]
+    reach = LIMB_TRANSFER_REACH_M
+    assert start[2] - place[2] == pytest.approx(FOOT_LIFT_M)
+    seed_1006 = place + 0.016 * along + [0.0, 0.0, 0.007]
+    assert np.linalg.norm(start - seed_1006) > 2 * reach  # blocked, without this rule
+    assert sole_may_land(target, seed_1006, start, reach, along_rung=False)
+    assert sole_may_land(target, start, start, reach, along_rung=False)
+    on_the_rung = place + [0.0, 0.0, FOOT_LANDING_CLEARANCE_M / 2]
+    assert not sole_may_land(target, on_the_rung, start, reach, along_rung=False)
+    under_it = place - [0.0, 0.0, 0.05]
+    assert not sole_may_land(target, under_it, start, reach, along_rung=False)
+    sideways = place + [0.0, 0.02, 0.01]
+    assert not sole_may_land(target, sideways, start, reach, along_rung=False)
+    assert sole_may_land(target, sideways, start, reach, along_rung=True)
+    behind_the_rung = place - (SOLE_LENGTH_SLACK_M + 0.01) * along + [0.0, 0.0, 0.01]
+    assert not sole_may_land(target, behind_the_rung, start, reach, along_rung=False)
+    above_the_start = start + [0.0, 0.0, 2 * reach]  # only below the start is slack
+    assert not sole_may_land(target, above_the_start, start, reach, along_rung=False)
+    clamp = PlannedContact("right_hand", "rung_1", "clamp_on_bar", "cylindrical", "r_gripper",
+                           target.points_in_frame, target.normals_in_frame,
+                           target.forces_world, target.placement_world, 1.0)
+    assert not sole_may_land(clamp, seed_1006, start, reach, along_rung=False)
