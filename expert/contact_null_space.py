@@ -95,7 +95,7 @@ def eliminate_qdd_equalities(H, g, A, b, C, lower, upper, l_box, u_box, nv: int,
     n_y = H.shape[0] - r  # y = [z (nz), lambda]
 
     # The cost over y = T^T x, T = blockdiag(N, I): T^T H T and T^T (g + H x_0), block by
-    # block (the tasks' H has no qdd-lambda block; its products cost nothing then).
+    # block into one array (stacking the blocks first cost a copy of the (nv, n_x) rows).
     H_reduced = np.empty((n_y, n_y))
     H_qq_N = H[:nv, :nv] @ N
     H_reduced[:nz, :nz] = N.T @ H_qq_N
