@@ -163,6 +163,39 @@ def clamp_on_bar(name: str, side: str, friction: float) -> Contact:
                    -np.asarray(normals), friction)
 
 
+# The jaw's hinge in the clamp frame (the gripper site, at GRIP_SITE_Z in the hand frame, axes
+# parallel to the hand's); the motor axis is the clamp frame's -y axis.
+JAW_HINGE_IN_CLAMP_M = np.array([clamp.JAW_HINGE_X, 0.0, clamp.JAW_HINGE_Z - clamp.GRIP_SITE_Z])
+JAW_MOTOR_AXIS_IN_CLAMP = np.array([0.0, -1.0, 0.0])
+
+
+def jaw_points(contact: Contact) -> np.ndarray:
+    """Indices of the clamp contact's points on the moving jaw (the lip, below the centre)."""
+    return np.flatnonzero(contact.points[:, 2] < -1e-9)
+
+
+def jaw_torque_rows(contact: Contact) -> np.ndarray:
+    """(n_jaw_points, n_lambda): row p maps lambda to M . (r_p x F_p) [N m], clamp frame."""
+    edges = contact.edges_local  # (k, n_edges, 3), fixed in the clamp frame
+    rows = []
+    for p in jaw_points(contact):
+        lever = contact.points[p] - JAW_HINGE_IN_CLAMP_M
+        row = np.zeros(contact.n_lambda)
+        # M . (r x F) = F . (M x r), F = sum_e edge_e lambda_e
+        row[p * contact.n_edges:(p + 1) * contact.n_edges] = (
+            edges[p] @ np.cross(JAW_MOTOR_AXIS_IN_CLAMP, lever))
+        rows.append(row)
+    return np.array(rows).reshape(-1, contact.n_lambda)
+
+
+def jaw_motor_torque(contact: Contact, lam: np.ndarray) -> float:
+    """The jaw motor's torque [N m] (positive opens): sum over the jaw's points of
+    M . (r_p x F_p), r_p from the jaw hinge, M the clamp frame's -y axis."""
+    if contact.kind != "clamp_on_bar":
+        return 0.0
+    return float(np.sum(jaw_torque_rows(contact) @ lam))
+
+
 def turning_about_bar(contact: Contact, axis_point_local: np.ndarray) -> Contact:
     """``contact`` (a clamp, its bar along the frame's y axis) left free to turn about the bar's
     axis, which passes through ``axis_point_local`` [m] (frame coordinates): the paper's

@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from expert.climbing_pattern import descending_sequence, resolve_pattern
+from expert.constraints import JawTorqueConstraint
 from expert.controller import Controller
 from expert.ladder_localization import LocatedStance, locate_on_ladder
 from expert.online_postures import OnlinePostures
@@ -104,6 +105,9 @@ class ExpertConfig:
         sag_feedforward: the body servos' targets lead the model's angles by the angle
             each servo gives up under the QP's joint torque
             (:class:`expert.servo_sag.ServoSagFeedForward`); False: the model's angles.
+        jaw_torque_fraction: the QP loads each held clamp's jaw with at most this share of
+            the gripper preset's jaw torque limit
+            (:class:`expert.constraints.JawTorqueConstraint`); None (the default): no bound.
     """
 
     direction: str = "up"
@@ -114,16 +118,21 @@ class ExpertConfig:
     replan_online: bool = False
     swing_postures: bool = True
     sag_feedforward: bool = False
+    jaw_torque_fraction: float | None = None
 
     def __post_init__(self) -> None:
         if self.direction not in ALLOWED_DIRECTIONS:
             raise ControllerError(f"expert direction {self.direction!r}; allowed: "
                                   f"{ALLOWED_DIRECTIONS}")
+        if self.jaw_torque_fraction is not None and not 0 < self.jaw_torque_fraction <= 1:
+            raise ControllerError(f"jaw_torque_fraction {self.jaw_torque_fraction!r}; allowed: "
+                                  "None or a share in (0, 1]")
 
 
 # ExpertConfig's fields that shape how a plan is run, not the plan: left out of the plans' keys
 # (PlanCache.key), so that one plan serves every way of running it.
-EXECUTION_ONLY_FIELDS = ("replan_online", "swing_postures", "sag_feedforward")
+EXECUTION_ONLY_FIELDS = ("replan_online", "swing_postures", "sag_feedforward",
+                         "jaw_torque_fraction")
 
 
 # Every registered id (ladder_env.ENV_IDS); the target rung comes from the environment's task.
@@ -257,6 +266,7 @@ class ExpertPolicy:
         self.config = config
         self.task = unwrapped.task
         self.jaw_stop_rad = float(unwrapped.options.gripper_preset.jaw_stop_rad)
+        self.jaw_torque_limit_nm = unwrapped.options.gripper_preset.jaw_torque_limit_nm
         self.action_space = env.action_space
         self.plan_cache = plan_cache if plan_cache is not None else PlanCache()
         self.plan: Plan | None = None
@@ -341,6 +351,9 @@ class ExpertPolicy:
         if self.config.sag_feedforward:
             controller.sag_feedforward = ServoSagFeedForward(controller.robot.servo_of_body_joint,
                                                              controller.dt)
+        if self.config.jaw_torque_fraction is not None:
+            controller.qp.constraints.append(JawTorqueConstraint(
+                self.jaw_torque_limit_nm, self.config.jaw_torque_fraction))
         start = (self.locate_start(ladder, observation, controller)
                  if self.config.direction == "down" else None)
         self.plan = self.plan_for(ladder, start)

@@ -55,10 +55,9 @@ import pinocchio as pin
 from models.deterministic_proxsuite import proxsuite
 
 from expert.collision_geometry import CollisionGeometry
-from expert.contacts import Contact
+from expert.contacts import Contact, jaw_motor_torque, jaw_torque_rows
 from expert.robot_model import RobotModel
 from models.errors import ControllerError
-from models.hrp2 import gripper as clamp
 from models.ladder_spec import FLOOR
 
 __all__ = [
@@ -78,10 +77,6 @@ __all__ = [
 ]
 
 CONTACT_MODELS = ("fixed", "planar", "cylindrical")
-# The jaw's hinge in the clamp frame (the gripper site, at GRIP_SITE_Z in the hand frame, axes
-# parallel to the hand's); the motor axis is the clamp frame's -y axis.
-JAW_HINGE_IN_CLAMP_M = np.array([clamp.JAW_HINGE_X, 0.0, clamp.JAW_HINGE_Z - clamp.GRIP_SITE_Z])
-JAW_MOTOR_AXIS_IN_CLAMP = np.array([0.0, -1.0, 0.0])
 QP_INFINITY = 1e20
 # proxsuite settings of every SQP step. Bounded: proxsuite can stall on degenerate (redundant)
 # rows; an unsolved step is retried with the contacts as penalties or reported as not
@@ -446,33 +441,6 @@ def _contact_force_maps(robot: RobotModel, targets: list[ContactTarget]) -> np.n
 
 # -- clamp motor torque --------------------------------------------------------------------------
 
-def _jaw_points(contact: Contact) -> np.ndarray:
-    """Indices of the clamp contact's points on the moving jaw (the lip, below the centre)."""
-    return np.flatnonzero(contact.points[:, 2] < -1e-9)
-
-
-def _jaw_torque_rows(contact: Contact) -> np.ndarray:
-    """(n_jaw_points, n_lambda): row p maps lambda to M . (r_p x F_p) [N m], clamp frame."""
-    edges = contact.edges_local  # (k, n_edges, 3), fixed in the clamp frame
-    rows = []
-    for p in _jaw_points(contact):
-        lever = contact.points[p] - JAW_HINGE_IN_CLAMP_M
-        row = np.zeros(contact.n_lambda)
-        # M . (r x F) = F . (M x r), F = sum_e edge_e lambda_e
-        row[p * contact.n_edges:(p + 1) * contact.n_edges] = (
-            edges[p] @ np.cross(JAW_MOTOR_AXIS_IN_CLAMP, lever))
-        rows.append(row)
-    return np.array(rows).reshape(-1, contact.n_lambda)
-
-
-def jaw_motor_torque(contact: Contact, lam: np.ndarray) -> float:
-    """The jaw motor's torque [N m] (positive opens): sum over the jaw's points of
-    M . (r_p x F_p), r_p from the jaw hinge, M the clamp frame's -y axis."""
-    if contact.kind != "clamp_on_bar":
-        return 0.0
-    return float(np.sum(_jaw_torque_rows(contact) @ lam))
-
-
 def posture_cost(problem: PostureProblem, q: np.ndarray, lambdas: dict[str, np.ndarray]) -> float:
     """The generator's cost at (q, lambda): w_q ||q - q_ref||^2 (the free flyer's translation
     at w_base, its rotation at w_base_orientation) + w_f ||lambda||^2 + w_t sum over the
@@ -488,7 +456,7 @@ def posture_cost(problem: PostureProblem, q: np.ndarray, lambdas: dict[str, np.n
         lam = lambdas[target.contact.name]
         cost += w.force * float(lam @ lam)
         if target.contact.kind == "clamp_on_bar" and w.clamp_torque > 0:
-            torques = _jaw_torque_rows(target.contact) @ lam
+            torques = jaw_torque_rows(target.contact) @ lam
             cost += w.clamp_torque * float(torques @ torques)
     robot = problem.robot
     turning = [target for target in problem.contacts if target.turn_weight > 0]
@@ -725,7 +693,7 @@ def _stance_block(problem: PostureProblem, q: np.ndarray, lam: np.ndarray,
     for target in targets:
         size = target.contact.n_lambda
         if target.contact.kind == "clamp_on_bar" and w.clamp_torque > 0:
-            rows = _jaw_torque_rows(target.contact)
+            rows = jaw_torque_rows(target.contact)
             H[start:start + size, start:start + size] += w.clamp_torque * rows.T @ rows
         start += size
 
