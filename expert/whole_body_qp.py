@@ -16,13 +16,13 @@ import pinocchio as pin
 from models.deterministic_proxsuite import proxsuite
 
 from expert.constraints import Constraint, VariableBounds
+from expert.constraints.constraint import INFINITY
 from expert.contact_null_space import eliminate_qdd_equalities
 from expert.contacts import Contact
 from expert.robot_model import RobotModel
 from expert.tasks import Task
 from models.errors import ControllerError
 
-INFINITY = 1e20
 # proxsuite's inner (semi-smooth Newton) iterations per outer one: its default, 1500, let a QP
 # with no solution run 285 000 iterations (8 s) before it gave up; a solvable one here needs a
 # few.

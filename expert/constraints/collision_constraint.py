@@ -38,11 +38,10 @@ import numpy as np
 import pinocchio as pin
 
 from expert.collision_geometry import CollisionGeometry, PairDistance, check_same_structure
-from expert.constraints.constraint import Constraint, LinearRows
+from expert.constraints.constraint import INFINITY, Constraint, LinearRows
 from models.errors import ControllerError
 from models.ladder_spec import LadderSpec
 
-INFINITY = 1e20  # the QP's (expert.whole_body_qp.INFINITY)
 # A pair's extreme points are found again after this many ticks (15 ms at 200 Hz; the limbs
 # move a few millimetres in that time).
 EXTREME_POINTS_REFRESH_TICKS = 3

@@ -13,6 +13,9 @@ from typing import NamedTuple
 
 import numpy as np
 
+# A row's or a bound's missing side, as the whole-body QP gives it to proxsuite.
+INFINITY = 1e20
+
 
 class LinearRows(NamedTuple):
     A: np.ndarray  # (m, n_x)

@@ -17,11 +17,9 @@ import math
 
 import numpy as np
 
-from expert.constraints.constraint import Constraint, LinearRows
+from expert.constraints.constraint import INFINITY, Constraint, LinearRows
 from expert.contacts import jaw_torque_rows
 from models.errors import ControllerError
-
-INFINITY = 1e20  # the QP's (expert.whole_body_qp.INFINITY)
 
 
 class JawTorqueConstraint(Constraint):
@@ -39,6 +37,16 @@ class JawTorqueConstraint(Constraint):
             raise ControllerError(f"jaw torque fraction must be in (0, 1], got {fraction}")
         self.jaw_torque_limit_nm = float(jaw_torque_limit_nm)
         self.fraction = float(fraction)
+        # Contact name -> (the contact, its summed jaw torque row): the row is fixed in the
+        # clamp frame, so it is built once per contact, not every tick.
+        self._rows: dict[str, tuple[object, np.ndarray]] = {}
+
+    def _jaw_torque_row(self, contact) -> np.ndarray:
+        cached = self._rows.get(contact.name)
+        if cached is None or cached[0] is not contact:
+            cached = (contact, jaw_torque_rows(contact).sum(axis=0))
+            self._rows[contact.name] = cached
+        return cached[1]
 
     def compute_rows(self, context) -> LinearRows:
         nv = context.robot.nv
@@ -46,7 +54,7 @@ class JawTorqueConstraint(Constraint):
         for contact in context.contacts:
             if contact.kind == "clamp_on_bar":
                 row = np.zeros(context.n_x)
-                row[start:start + contact.n_lambda] = jaw_torque_rows(contact).sum(axis=0)
+                row[start:start + contact.n_lambda] = self._jaw_torque_row(contact)
                 rows.append(row)
             start += contact.n_lambda
         A = np.array(rows).reshape(-1, context.n_x)
