@@ -160,6 +160,13 @@ class PlannerSettings:
             (0: the stance's own reference alone). A transition posture's reference moves as
             far towards the midway posture between its two stances'. The repairs' and the
             global mode's windows keep the stances' own references.
+        standing_clamp_force: in the postures that stand on both soles (on the floor or the
+            landing, both loaded: not the transition that lifts or sets down a foot), the
+            clamps' forces weigh this per N^2 (``PostureWeights.clamp_force``; None: the
+            weights' own). The soles could carry such a robot alone, and the force weight
+            decides the split: at the soles' 1e-6 the clamps' many cone edges took 100-140 N
+            each, which the expert's clamp load control then pulls the real clamps to. The
+            expert leaves it None: at 1e-4 it mounted no more often (see the README).
     """
 
     weights: PostureWeights = field(default_factory=PostureWeights)
@@ -177,6 +184,7 @@ class PlannerSettings:
     transition_force_weight: float | None = None
     clamp_turn_rad: float | None = None
     previous_posture_pull: float = 0.0
+    standing_clamp_force: float | None = None
 
     def __post_init__(self) -> None:
         if self.max_iterations < 1 or self.global_max_iterations < 1:
@@ -201,6 +209,9 @@ class PlannerSettings:
         if self.max_total_iterations is not None and self.max_total_iterations < 1:
             raise PlanningError(f"max_total_iterations {self.max_total_iterations} must be "
                                 ">= 1 or None")
+        if self.standing_clamp_force is not None and not self.standing_clamp_force >= 0:
+            raise PlanningError(f"standing_clamp_force {self.standing_clamp_force!r} must be "
+                                ">= 0 or None")
 
 
 @dataclass(frozen=True)
@@ -408,8 +419,11 @@ class _Context:
         ``released`` exempt from clearance against its surface; the new rung contacts within
         the lateral band (``banded``) or anywhere on their side."""
         band = self.settings.lateral_band_m if banded else None
+        weights = self.settings.weights
+        if stance.stands_on_ground and self.settings.standing_clamp_force is not None:
+            weights = replace(weights, clamp_force=self.settings.standing_clamp_force)
         problem = stance_problem(self.robot, self.collision, self.ladder, stance,
-                                 self.jaw_stop_rad, self.settings.weights, released=released,
+                                 self.jaw_stop_rad, weights, released=released,
                                  lateral_band_m=band,
                                  standing_hand_band=(self.strategy.standing_hand_band
                                                      if banded else None),
@@ -605,6 +619,9 @@ def _solve_transition(ctx: _Context, stances: list[Stance],
         problem.q_ref = pin.interpolate(model, problem.q_ref, between, pull)
     if ctx.settings.transition_force_weight is not None:
         problem.weights = replace(problem.weights, force=ctx.settings.transition_force_weight)
+    if change.contact.is_foot:  # on one sole: the clamps share the load at the weights' own
+        problem.weights = replace(problem.weights,
+                                  clamp_force=ctx.settings.weights.clamp_force)
     smaller = index if larger == index - 1 else index - 1
     others = _frame_placements(ctx.robot, solved[smaller][1].q, solved[smaller][0],
                                stances[smaller])

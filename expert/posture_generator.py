@@ -185,7 +185,12 @@ class PostureWeights:
     ``turn_weight``); joint_limit_margin: per rad^2 of an actuated joint's depth inside its
     band of ``PostureProblem.joint_limit_margin_rad`` at either limit (the whole-body QP's
     joint dampers slow a joint there, and a posture at its limit leaves the controller no
-    room to move it the other way)."""
+    room to move it the other way); clamp_force: per N^2 of a clamp's lambda, in place of
+    ``force`` (None: ``force``). Where the soles could carry the robot alone (standing), the
+    rigid model's load split between soles and clamps is free and the force weight decides
+    it: a clamp's 32 cone-edge weights spread a load more cheaply than a sole's 8 or 16, so at
+    one weight for all the clamps carry 100-140 N each while the robot stands on the floor (a
+    weight for the clamps 100 times the soles' leaves them 9-19 N)."""
 
     posture: float = 1.0
     base: float = 1e-3
@@ -197,6 +202,14 @@ class PostureWeights:
     com_centering: float = 100.0
     held_turn: float = 0.0
     joint_limit_margin: float = 0.0
+    clamp_force: float | None = None
+
+    def contact_force_weight(self, kind: str) -> float:
+        """The weight per N^2 of a contact of ``kind``'s lambda: ``clamp_force`` for a clamp
+        (when set), else ``force``."""
+        if kind == "clamp_on_bar" and self.clamp_force is not None:
+            return self.clamp_force
+        return self.force
 
 
 @dataclass
@@ -454,7 +467,7 @@ def posture_cost(problem: PostureProblem, q: np.ndarray, lambdas: dict[str, np.n
             + w.posture * float(error[6:] @ error[6:]))
     for target in problem.contacts:
         lam = lambdas[target.contact.name]
-        cost += w.force * float(lam @ lam)
+        cost += w.contact_force_weight(target.contact.kind) * float(lam @ lam)
         if target.contact.kind == "clamp_on_bar" and w.clamp_torque > 0:
             torques = jaw_torque_rows(target.contact) @ lam
             cost += w.clamp_torque * float(torques @ torques)
@@ -591,6 +604,9 @@ def _check_problem(problem: PostureProblem, q_init: np.ndarray) -> None:
     if min(w.posture, w.base, *w.base_orientation, w.force, w.clamp_torque, w.damping,
            w.contact_penalty, w.held_turn) < 0:
         raise ControllerError(f"weights must be >= 0, got {w}")
+    if w.clamp_force is not None and not w.clamp_force >= 0:
+        raise ControllerError(f"weights.clamp_force {w.clamp_force!r} must be >= 0 (or None: "
+                              f"the force weight)")
     if not (problem.max_step > 0 and problem.max_iterations >= 1 and problem.tolerance > 0):
         raise ControllerError("max_step and tolerance must be > 0, max_iterations >= 1")
 
@@ -674,7 +690,12 @@ def _stance_block(problem: PostureProblem, q: np.ndarray, lam: np.ndarray,
     posture_error = pin.difference(model, q, problem.q_ref)
     H[:nv, :nv] += np.diag(posture_weight + w.damping)
     g[:nv] -= posture_weight * posture_error
-    H[nv:, nv:] += w.force * np.eye(n_lambda)
+    start = nv
+    for target in targets:
+        size = target.contact.n_lambda
+        H[start:start + size, start:start + size] += (
+            w.contact_force_weight(target.contact.kind) * np.eye(size))
+        start += size
     if problem.com_over_frames and w.com_centering > 0:
         offset, jacobian = _com_offset_terms(problem)
         H[:nv, :nv] += w.com_centering * jacobian.T @ jacobian

@@ -617,3 +617,41 @@ def test_a_round_rung_fits_the_clamp_at_any_turn_and_a_held_clamp_keeps_its_fit(
     round_held = held_target(contact_target(ISO, hand, JAW_STOP),
                              pin.SE3(HAND_AT_LEVEL, ISO.rung_center(5)))
     assert round_held.turn_range == (-HELD_TURN_RAD, HELD_TURN_RAD)
+
+
+def test_a_standing_clamp_force_weight_leaves_the_standing_robot_on_its_feet(robot):
+    """The mount's first stances (both soles on the floor, then the right one lifted): the
+    rigid model's load split between soles and clamps is free while both soles stand, and at
+    the soles' force weight the clamps' many cone edges take 100-140 N each (the expert's
+    clamp load control then pulls the real ones there, which pried the hrp2_2014 jaw open);
+    with ``standing_clamp_force`` the soles carry the standing robot, the hands hardly
+    loaded, the postures the same. On one sole, and as it is lifted, the weight is the
+    soles' own."""
+    stances = climbing_sequence(ISO, target_rung=1)[:4]
+    loose = GRIPPER_PRESETS["hrp2_2014"].jaw_stop_rad
+    plans = {}
+    for weight in (None, 1e-4):
+        settings = PlannerSettings(standing_clamp_force=weight)
+        plans[weight] = plan_stances(ISO, stances, jaw_stop_rad=loose, robot=robot,
+                                     settings=settings)
+        assert check_plan(plans[weight], robot).passed
+
+    def hand_loads(planned):
+        return [float(np.linalg.norm(c.forces_world.sum(axis=0)))
+                for c in planned.contacts if not c.limb.endswith("foot")]
+
+    for index in (1, 2):  # standing on both soles, one clamp shut, then both
+        free, weighted = (hand_loads(plans[w].stances[index]) for w in (None, 1e-4))
+        turn = pin.difference(robot.model, plans[None].stances[index].q,
+                              plans[1e-4].stances[index].q)[6:]
+        print(f"stance {index}: hands {np.round(free)} N -> {np.round(weighted)} N, "
+              f"posture moved {np.abs(turn).max():.3f} rad at most")
+        assert min(free) > 80.0  # measured: 108-131 N
+        assert max(weighted) < 25.0  # measured: 9-19 N
+        assert np.abs(turn).max() < 0.05
+    for planned in (lambda p: p.stances[3].transition, lambda p: p.stances[3]):
+        free, weighted = (sum(hand_loads(planned(plans[w]))) for w in (None, 1e-4))
+        print(f"on one sole: hands {free:.0f} N -> {weighted:.0f} N")
+        assert weighted > 0.7 * free
+    with pytest.raises(PlanningError, match="standing_clamp_force -1.0 must be >= 0"):
+        PlannerSettings(standing_clamp_force=-1.0)

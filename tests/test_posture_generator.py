@@ -299,7 +299,9 @@ def test_bad_input_raises(robot):
     for weights, message in ((PostureWeights(base_orientation=(1.0, 1.0)), "3 weights"),
                              (PostureWeights(base_orientation=(1.0, -1.0, 1.0)), ">= 0"),
                              (PostureWeights(joint_limit_margin=-1.0),
-                              "joint_limit_margin -1.0 must be >= 0")):
+                              "joint_limit_margin -1.0 must be >= 0"),
+                             (PostureWeights(clamp_force=-1.0),
+                              "clamp_force -1.0 must be >= 0")):
         with pytest.raises(ControllerError, match=message):
             generate_posture(PostureProblem(robot, [floor], robot.half_sitting(),
                                             weights=weights), robot.half_sitting())
