@@ -55,6 +55,7 @@ import pinocchio as pin
 from models.deterministic_proxsuite import proxsuite
 
 from expert.collision_geometry import CollisionGeometry
+from expert.constraints.constraint import INFINITY
 from expert.contacts import Contact, jaw_motor_torque, jaw_torque_rows
 from expert.robot_model import RobotModel
 from models.errors import ControllerError
@@ -77,7 +78,6 @@ __all__ = [
 ]
 
 CONTACT_MODELS = ("fixed", "planar", "cylindrical")
-QP_INFINITY = 1e20
 # proxsuite settings of every SQP step. Bounded: proxsuite can stall on degenerate (redundant)
 # rows; an unsolved step is retried with the contacts as penalties or reported as not
 # converged, never waited on (the steps that solve take tens of iterations).
@@ -690,12 +690,6 @@ def _stance_block(problem: PostureProblem, q: np.ndarray, lam: np.ndarray,
     posture_error = pin.difference(model, q, problem.q_ref)
     H[:nv, :nv] += np.diag(posture_weight + w.damping)
     g[:nv] -= posture_weight * posture_error
-    start = nv
-    for target in targets:
-        size = target.contact.n_lambda
-        H[start:start + size, start:start + size] += (
-            w.contact_force_weight(target.contact.kind) * np.eye(size))
-        start += size
     if problem.com_over_frames and w.com_centering > 0:
         offset, jacobian = _com_offset_terms(problem)
         H[:nv, :nv] += w.com_centering * jacobian.T @ jacobian
@@ -713,9 +707,11 @@ def _stance_block(problem: PostureProblem, q: np.ndarray, lam: np.ndarray,
     start = nv
     for target in targets:
         size = target.contact.n_lambda
+        block = H[start:start + size, start:start + size]
+        block += w.contact_force_weight(target.contact.kind) * np.eye(size)
         if target.contact.kind == "clamp_on_bar" and w.clamp_torque > 0:
             rows = jaw_torque_rows(target.contact)
-            H[start:start + size, start:start + size] += w.clamp_torque * rows.T @ rows
+            block += w.clamp_torque * rows.T @ rows
         start += size
 
     eq_rows, eq_rhs, in_rows, in_lower, in_upper = [], [], [], [], []
@@ -763,11 +759,11 @@ def _stance_block(problem: PostureProblem, q: np.ndarray, lam: np.ndarray,
                 continue
             in_rows.append(np.concatenate([row, np.zeros(n_lambda)]))
             in_lower.append(wanted)
-            in_upper.append(QP_INFINITY)
+            in_upper.append(INFINITY)
 
     lower = np.concatenate([np.full(nv, -step_limit), np.zeros(n_lambda)])
     upper = np.concatenate([np.full(nv, step_limit),
-                            np.where(_loaded_mask(targets), QP_INFINITY, 0.0)])
+                            np.where(_loaded_mask(targets), INFINITY, 0.0)])
     lower[6:nv] = np.maximum(lower[6:nv], model.lowerPositionLimit[7:] - q[7:])
     upper[6:nv] = np.minimum(upper[6:nv], model.upperPositionLimit[7:] - q[7:])
     lower[6:nv] = np.minimum(lower[6:nv], 0.0)
