@@ -31,7 +31,7 @@ import numpy as np
 
 import ladder_env  # noqa: F401
 from expert.constraints import CollisionConstraint
-from expert.contacts import clamp_on_bar, sole_on_plane
+from expert.contacts import clamp_on_bar, sole_on_plane, with_frictionless_walls
 from expert.controller import Controller
 from expert.plan_execution import PlanExecution
 from expert.planner import plan_climb
@@ -57,7 +57,8 @@ def tick_times(n_contacts: int, ticks: int, with_collisions: bool = False,
     controller.reset_standing(obs)
     robot = controller.robot
     contacts = [sole_on_plane("right_foot", "r", 1.0), sole_on_plane("left_foot", "l", 1.0),
-                clamp_on_bar("right_hand", "r", 0.8), clamp_on_bar("left_hand", "l", 0.8)]
+                with_frictionless_walls(clamp_on_bar("right_hand", "r", 0.8)),
+                with_frictionless_walls(clamp_on_bar("left_hand", "l", 0.8))]
     for contact in contacts[:n_contacts]:
         controller.add_contact(contact)
     if with_collisions:

@@ -12,7 +12,7 @@ two points per face along the bar, each face's normal pointing into the cavity).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -43,6 +43,12 @@ class Contact:
             no-motion constraint leaves free (the selection matrix S of the paper's eq. 2).
         free_twists: (m, 6) further free motions, as twists (v, w) of the frame [m/s, rad/s],
             LOCAL frame: a clamp turning about its bar (:func:`turning_about_bar`).
+        frictionless_points: indices of points whose force is along their normal only: one
+            edge each instead of ``n_edges`` (a clamp's walls in the QP:
+            :func:`with_frictionless_walls`).
+
+    The edges of all points are stored flat, point after point: edge e belongs to point
+    ``edge_point[e]``, and lambda's entries follow the same order.
     """
 
     name: str
@@ -54,6 +60,7 @@ class Contact:
     n_edges: int = 4
     free_axes: tuple[int, ...] = field(default_factory=tuple)
     free_twists: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)))
+    frictionless_points: tuple[int, ...] = field(default_factory=tuple)
 
     def __post_init__(self) -> None:
         if self.kind not in CONTACT_KINDS:
@@ -66,12 +73,19 @@ class Contact:
         if not (0 < self.friction <= 3):
             raise ControllerError(f"contact {self.name}: friction {self.friction} not in (0, 3]")
         self.normals /= np.linalg.norm(self.normals, axis=1, keepdims=True)
-        self._edges_local = self._compute_edges_local()
+        k = self.points.shape[0]
+        self.frictionless_points = tuple(int(p) for p in self.frictionless_points)
+        if any(not 0 <= p < k for p in self.frictionless_points):
+            raise ControllerError(f"contact {self.name}: frictionless_points "
+                                  f"{self.frictionless_points} must index its {k} points")
+        self._edges_local, self.edge_point = self._compute_edges_local()
+        # Sums the edges' forces point by point: (k, n_lambda) of 0 and 1.
+        self._point_sum = (self.edge_point[None, :] == np.arange(k)[:, None]).astype(float)
         # The wrench, in the contact frame, of unit cone-edge weights: force e, moment p x e
         # about the frame's origin. Constant in the frame: the QP's force map is J_local^T of it.
-        edges = self._edges_local  # (k, n_edges, 3)
-        moments = np.cross(self.points[:, None, :], edges)  # (k, n_edges, 3)
-        self.wrench_basis = np.vstack([edges.reshape(-1, 3).T, moments.reshape(-1, 3).T])
+        edges = self._edges_local  # (n_lambda, 3)
+        moments = np.cross(self.points[self.edge_point], edges)
+        self.wrench_basis = np.vstack([edges.T, moments.T])
 
     def selection(self) -> np.ndarray:
         """S (6 - m, 6): orthonormal rows spanning the twists the no-motion constraint holds,
@@ -91,32 +105,46 @@ class Contact:
 
     @property
     def n_lambda(self) -> int:
-        return self.points.shape[0] * self.n_edges
+        return self.edge_point.size
 
     @property
     def edges_local(self) -> np.ndarray:
-        """(k, n_edges, 3) the cones' unit edges in the contact frame."""
+        """(n_lambda, 3) the cones' unit edges in the contact frame, point after point."""
         return self._edges_local
 
+    def point_edges(self, point: int) -> np.ndarray:
+        """Indices into lambda (and the edges) of point ``point``'s edges."""
+        return np.flatnonzero(self.edge_point == point)
+
     def cone_edges(self, rotation_frame_to_world: np.ndarray) -> np.ndarray:
-        """(k, n_edges, 3) unit edges of each point's cone [-], world frame."""
+        """(n_lambda, 3) unit edges of the points' cones [-], world frame."""
         return self._edges_local @ rotation_frame_to_world.T
 
-    def _compute_edges_local(self) -> np.ndarray:
-        """(k, n_edges, 3) the cones' unit edges in the contact frame (fixed in it)."""
-        edges = np.empty((self.points.shape[0], self.n_edges, 3))
+    def point_forces(self, lam: np.ndarray, rotation_frame_to_world: np.ndarray) -> np.ndarray:
+        """(k, 3) each point's force [N], world frame, of this contact's ``lam`` (n_lambda,)."""
+        return self._point_sum @ (np.asarray(lam)[:, None]
+                                  * self.cone_edges(rotation_frame_to_world))
+
+    def _compute_edges_local(self) -> tuple[np.ndarray, np.ndarray]:
+        """((n_lambda, 3) the cones' unit edges in the contact frame (fixed in it), point after
+        point; (n_lambda,) the point of each edge)."""
+        edges, owners = [], []
         angles = 2 * np.pi * np.arange(self.n_edges) / self.n_edges
         for i, normal in enumerate(self.normals):
+            owners += [i] * (1 if i in self.frictionless_points else self.n_edges)
+            if i in self.frictionless_points:
+                edges.append(normal)
+                continue
             tangent = np.cross(normal, [1.0, 0.0, 0.0])
             if np.linalg.norm(tangent) < 1e-6:
                 tangent = np.cross(normal, [0.0, 1.0, 0.0])
             tangent /= np.linalg.norm(tangent)
             bitangent = np.cross(normal, tangent)
-            for j, angle in enumerate(angles):
+            for angle in angles:
                 edge = normal + self.friction * (np.cos(angle) * tangent
                                                  + np.sin(angle) * bitangent)
-                edges[i, j] = edge / np.linalg.norm(edge)
-        return edges
+                edges.append(edge / np.linalg.norm(edge))
+        return np.array(edges).reshape(-1, 3), np.array(owners, dtype=int)
 
 
 def sole_on_plane(name: str, side: str, friction: float,
@@ -176,14 +204,14 @@ def jaw_points(contact: Contact) -> np.ndarray:
 
 def jaw_torque_rows(contact: Contact) -> np.ndarray:
     """(n_jaw_points, n_lambda): row p maps lambda to M . (r_p x F_p) [N m], clamp frame."""
-    edges = contact.edges_local  # (k, n_edges, 3), fixed in the clamp frame
+    edges = contact.edges_local  # (n_lambda, 3), fixed in the clamp frame
     rows = []
     for p in jaw_points(contact):
         lever = contact.points[p] - JAW_HINGE_IN_CLAMP_M
         row = np.zeros(contact.n_lambda)
         # M . (r x F) = F . (M x r), F = sum_e edge_e lambda_e
-        row[p * contact.n_edges:(p + 1) * contact.n_edges] = (
-            edges[p] @ np.cross(JAW_MOTOR_AXIS_IN_CLAMP, lever))
+        own = contact.point_edges(p)
+        row[own] = edges[own] @ np.cross(JAW_MOTOR_AXIS_IN_CLAMP, lever)
         rows.append(row)
     return np.array(rows).reshape(-1, contact.n_lambda)
 
@@ -194,6 +222,28 @@ def jaw_motor_torque(contact: Contact, lam: np.ndarray) -> float:
     if contact.kind != "clamp_on_bar":
         return 0.0
     return float(np.sum(jaw_torque_rows(contact) @ lam))
+
+
+def clamp_wall_points(contact: Contact) -> np.ndarray:
+    """Indices of the clamp contact's points on its walls (normals across the bar, along the
+    clamp frame's x axis)."""
+    return np.flatnonzero(np.abs(contact.normals[:, 0]) > 0.99)
+
+
+def with_frictionless_walls(contact: Contact) -> Contact:
+    """A copy of ``contact`` (a clamp) whose wall points push along their normals only: the
+    whole-body QP's clamp.
+
+    The hand leaves a gap around the bar, which therefore cannot be squeezed between the two
+    walls: their friction holds nothing the real clamp holds. The clamp's wrench still spans
+    every direction (the palm's and the lip's cones give the forces along and about the bar,
+    the walls the push across it), with 20 cone weights instead of 32; the QP's solve time
+    grows with the cube of its size (benchmarks/controller_speed.py)."""
+    if contact.kind != "clamp_on_bar":
+        raise ControllerError(f"contact {contact.name}: only a clamp has walls, not a "
+                              f"{contact.kind}")
+    walls = tuple(int(p) for p in clamp_wall_points(contact))
+    return replace(contact, frictionless_points=walls)
 
 
 def turning_about_bar(contact: Contact, axis_point_local: np.ndarray) -> Contact:

@@ -816,9 +816,7 @@ def _posture_result(problem: PostureProblem, q: np.ndarray, lam: np.ndarray, ste
     forces, lambdas = {}, {}
     for target, part in zip(targets, _split(lam, targets)):
         rotation = robot.data.oMf[robot.frame_id(target.contact.frame)].rotation
-        edges = target.contact.cone_edges(rotation)  # (k, n_edges, 3) world
-        forces[target.contact.name] = np.einsum("kej,ke->kj", edges,
-                                                part.reshape(edges.shape[:2]))
+        forces[target.contact.name] = target.contact.point_forces(part, rotation)
         lambdas[target.contact.name] = part
     return PostureResult(q=q, forces=forces, lambdas=lambdas, status=status,
                          residuals=residuals, tau=tau, iterations=iterations,

@@ -88,9 +88,8 @@ class QPContext:
         forces, start = {}, 0
         for contact in self.contacts:
             placement = self.robot.data.oMf[self.robot.frame_id(contact.frame)]
-            edges = contact.cone_edges(placement.rotation)  # (k, n_edges, 3)
-            weights = lam[start:start + contact.n_lambda].reshape(edges.shape[:2])
-            forces[contact.name] = np.einsum("ke,ked->kd", weights, edges)
+            forces[contact.name] = contact.point_forces(lam[start:start + contact.n_lambda],
+                                                        placement.rotation)
             start += contact.n_lambda
         return forces
 

@@ -21,9 +21,18 @@ import math
 import numpy as np
 import pinocchio as pin
 import pytest
+import scipy.optimize
 
 from expert.constraints import ContactConstraint, DynamicsConstraint, JointLimitConstraint
-from expert.contacts import Contact, clamp_on_bar, sole_on_plane, sole_on_rung, turning_about_bar
+from expert.contacts import (
+    Contact,
+    clamp_on_bar,
+    clamp_wall_points,
+    sole_on_plane,
+    sole_on_rung,
+    turning_about_bar,
+    with_frictionless_walls,
+)
 from expert.robot_model import RobotModel
 from expert.tasks import (
     ComTask,
@@ -323,7 +332,9 @@ def point_jacobian_by_finite_differences(robot, q, frame_id, point):
 @pytest.mark.parametrize("seed", SEEDS[:2])
 def test_contact_force_map_is_point_jacobian_transpose_times_edge(robot, seed):
     q, _, _ = random_state(robot, seed)
-    for contacts in ([sole_on_plane("right_foot", "r", 0.8)], contacts_for_tests()):
+    # The QP's clamp (frictionless walls: one edge at some points, four at the others) too.
+    qp_clamp = with_frictionless_walls(clamp_on_bar("right_hand", "r", 0.8))
+    for contacts in ([sole_on_plane("right_foot", "r", 0.8)], contacts_for_tests() + [qp_clamp]):
         robot.update(q, np.zeros(robot.nv))
         context = QPContext(robot, contacts, DT)
         force_map = context.contact_force_jacobian_transpose().copy()
@@ -333,9 +344,9 @@ def test_contact_force_map_is_point_jacobian_transpose_times_edge(robot, seed):
             frame = robot.frame_id(contact.frame)
             robot.update(q, np.zeros(robot.nv))
             edges = contact.cone_edges(robot.data.oMf[frame].rotation.copy())
-            for point, point_edges in zip(contact.points, edges):
+            for p, point in enumerate(contact.points):
                 jacobian = point_jacobian_by_finite_differences(robot, q, frame, point)
-                for edge in point_edges:
+                for edge in edges[contact.point_edges(p)]:
                     assert_close(force_map[:, column], jacobian.T @ edge, 1e-6,
                                  f"{contact.name} column {column}")
                     column += 1
@@ -351,8 +362,9 @@ def test_contact_force_map_is_point_jacobian_transpose_times_edge(robot, seed):
             frame = robot.frame_id(contact.frame)
             placement = robot.data.oMf[frame]
             edges = contact.cone_edges(placement.rotation)
-            weights = lam[start:start + contact.n_lambda].reshape(edges.shape[:2])
-            expected = np.einsum("ke,ked->kd", weights, edges)
+            weights = lam[start:start + contact.n_lambda]
+            expected = np.array([weights[contact.point_edges(p)] @ edges[contact.point_edges(p)]
+                                 for p in range(contact.points.shape[0])])
             assert_close(forces[contact.name], expected, 1e-12, f"{contact.name} point forces")
             jacobian = pin.getFrameJacobian(robot.model, robot.data, frame,
                                             pin.LOCAL_WORLD_ALIGNED)
@@ -424,8 +436,9 @@ def test_cone_edges_are_unit_vectors_at_friction_angle(mu, n_edges):
     contact = Contact("c", "r_sole", "sole_on_plane", points, normals, mu, n_edges=n_edges)
     for rotation in (np.eye(3), pin.exp3(rng.normal(size=3))):
         edges = contact.cone_edges(rotation)
-        assert edges.shape == (normals.shape[0], n_edges, 3)
-        for normal_local, point_edges in zip(contact.normals, edges):
+        assert edges.shape == (normals.shape[0] * n_edges, 3)
+        for p, normal_local in enumerate(contact.normals):
+            point_edges = edges[contact.point_edges(p)]
             normal = rotation @ normal_local
             assert_close(np.linalg.norm(point_edges, axis=1), np.ones(n_edges), 1e-12,
                          "unit edges")
@@ -435,6 +448,33 @@ def test_cone_edges_are_unit_vectors_at_friction_angle(mu, n_edges):
             total = point_edges.sum(axis=0)
             assert_close(np.cross(total, normal), np.zeros(3), 1e-9, "edges around the normal")
             assert len({tuple(np.round(e, 9)) for e in point_edges}) == n_edges
+
+
+def test_the_qp_clamp_with_frictionless_walls_still_holds_every_wrench():
+    full = clamp_on_bar("h", "r", 0.8)
+    clamp = with_frictionless_walls(full)
+    walls = clamp_wall_points(clamp)
+    assert walls.size == 4 and np.allclose(np.abs(clamp.normals[walls, 0]), 1.0)
+    assert (full.n_lambda, clamp.n_lambda) == (32, 20)
+    for p in range(clamp.points.shape[0]):  # a wall's one edge is its normal
+        edges = clamp.edges_local[clamp.point_edges(p)]
+        if p in walls:
+            assert_close(edges, clamp.normals[p][None, :], 1e-12, f"wall point {p}")
+        else:
+            assert_close(edges, full.edges_local[full.point_edges(p)], 1e-12, f"point {p}")
+    # The cone weights still reach every wrench (force and moment about the frame's origin):
+    # each of the 12 unit wrenches +-e_i is a non-negative combination of the basis columns.
+    for sign in (1.0, -1.0):
+        for axis in range(6):
+            target = sign * np.eye(6)[axis]
+            weights, residual = scipy.optimize.nnls(clamp.wrench_basis, target)
+            assert residual < 1e-9, f"wrench {target} out of the clamp's cone ({residual:.3g})"
+    # A point whose index is not one of the contact's is refused, named.
+    with pytest.raises(ControllerError, match="frictionless_points"):
+        Contact("c", "r_sole", "sole_on_plane", np.zeros((2, 3)), [(0, 0, 1)] * 2, 0.5,
+                frictionless_points=(2,))
+    with pytest.raises(ControllerError, match="only a clamp"):
+        with_frictionless_walls(sole_on_plane("s", "r", 0.8))
 
 
 def test_contact_kinds_normals_are_unit_and_point_into_the_robot():
