@@ -234,11 +234,15 @@ def with_frictionless_walls(contact: Contact) -> Contact:
     """A copy of ``contact`` (a clamp) whose wall points push along their normals only: the
     whole-body QP's clamp.
 
-    The hand leaves a gap around the bar, which therefore cannot be squeezed between the two
-    walls: their friction holds nothing the real clamp holds. The clamp's wrench still spans
-    every direction (the palm's and the lip's cones give the forces along and about the bar,
-    the walls the push across it), with 20 cone weights instead of 32; the QP's solve time
-    grows with the cube of its size (benchmarks/controller_speed.py)."""
+    The shut hand leaves a gap around the bar: the bar rests on one face at a time and is not
+    squeezed, so friction needs the bar's own push on a face. The full clamp's cones (32
+    weights) span every wrench through such squeezes (palm against lip, wall against wall),
+    and the lambda regularization spreads a load over all of them. Without the walls'
+    friction the clamp still spans every wrench: the walls push across the bar, the palm's and
+    the lip's cones give the force along the bar and the moment about it (which need their
+    friction). 20 weights instead of 32: the QP's solve time grows with the cube of its size
+    (with 4 contacts, 82 unknowns instead of 106; ``benchmarks/controller_speed.py``). The
+    planner keeps the full cones."""
     if contact.kind != "clamp_on_bar":
         raise ControllerError(f"contact {contact.name}: only a clamp has walls, not a "
                               f"{contact.kind}")

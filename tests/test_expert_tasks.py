@@ -547,3 +547,29 @@ def test_a_clamp_turning_about_its_bar_is_free_to_turn_only(robot):
     assert contact.selection().shape == (4, 6)
     with pytest.raises(ControllerError, match="only a clamp"):
         turning_about_bar(sole_on_plane("right_foot", "r", 0.7), np.zeros(3))
+
+
+def test_the_expert_qp_takes_a_planned_clamp_with_frictionless_walls():
+    from expert.plan import PlannedContact
+    from expert.stance_contacts import qp_contact
+    from models.ladder_spec import ladder_preset
+
+    ladder = ladder_preset("iso14122")
+    clamp = clamp_on_bar("right_hand", "r", ladder.friction)
+    placement = np.eye(4)
+    placement[:3, 3] = ladder.rung_center(4)
+    planned = PlannedContact("right_hand", "rung_4", "clamp_on_bar", "cylindrical", "r_gripper",
+                             clamp.points, clamp.normals, np.zeros_like(clamp.points),
+                             placement, ladder.friction)
+    contact = qp_contact(planned, ladder)
+    assert contact.n_lambda == 20 and contact.frictionless_points == tuple(
+        clamp_wall_points(clamp))
+    assert_close(contact.wrench_basis, with_frictionless_walls(clamp).wrench_basis, 1e-12,
+                 "the QP clamp's wrench basis")
+    if ladder.rung_profile == "round":  # still free to turn about its rung
+        assert contact.free_twists.shape == (1, 6)
+    sole = sole_on_plane("right_foot", "r", 0.8)
+    planned_sole = PlannedContact("right_foot", "floor", "sole_on_plane", "planar", "r_sole",
+                                  sole.points, sole.normals, np.zeros_like(sole.points),
+                                  np.eye(4), 0.8)
+    assert qp_contact(planned_sole, ladder).n_lambda == 16
