@@ -131,10 +131,11 @@ class Contact:
         edges, owners = [], []
         angles = 2 * np.pi * np.arange(self.n_edges) / self.n_edges
         for i, normal in enumerate(self.normals):
-            owners += [i] * (1 if i in self.frictionless_points else self.n_edges)
             if i in self.frictionless_points:
                 edges.append(normal)
+                owners.append(i)
                 continue
+            owners += [i] * self.n_edges
             tangent = np.cross(normal, [1.0, 0.0, 0.0])
             if np.linalg.norm(tangent) < 1e-6:
                 tangent = np.cross(normal, [0.0, 1.0, 0.0])

@@ -21,10 +21,11 @@ def qp_contact(planned: PlannedContact, ladder: LadderSpec) -> Contact:
     """The QP contact of ``planned`` on ``ladder`` (named after its limb)."""
     contact = Contact(planned.limb, planned.frame, planned.kind, planned.points_in_frame,
                       planned.normals_in_frame, planned.friction)
-    if planned.kind == "clamp_on_bar":
-        contact = with_frictionless_walls(contact)
+    if planned.kind != "clamp_on_bar":
+        return contact
+    contact = with_frictionless_walls(contact)
     rung = rung_index(planned.surface)
-    if planned.kind == "clamp_on_bar" and rung is not None and ladder.rung_profile == "round":
+    if rung is not None and ladder.rung_profile == "round":
         turning_about_bar(contact, rung_axis_point_in_frame(planned.placement_world, ladder,
                                                              rung))
     return contact
