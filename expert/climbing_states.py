@@ -31,6 +31,7 @@ from expert.constraints import CollisionConstraint
 from expert.controller import Controller
 from expert.fsm import DONE, State
 from expert.gripper_force_control import GripperForceControl
+from expert.model_reanchoring import reanchored_configuration
 from expert.online_postures import OnlinePostures
 from expert.plan import Plan, PlannedContact, PlannedStance
 from expert.robot_model import BODY_JOINTS
@@ -160,6 +161,9 @@ class ClimbContext:
     # Per contact, the force [N, world] the plan expects it to carry now.
     planned_forces: dict[str, np.ndarray] = field(default_factory=dict)
     feet_feedback_gain: float = FEET_FEEDBACK_GAIN
+    # Before each contact is made, the model turned onto the sensed attitude about its held
+    # soles (reanchor_model).
+    reanchor: bool = True
     exempt: list[LimbContact] = field(default_factory=list)  # limbs touching outside the QP
     # Limbs being unloaded where they hold: their contact geoms exempt against every ladder
     # shape (:class:`Unload`).
@@ -289,6 +293,22 @@ class ClimbContext:
             kinematics.update(sensed, anchors)
             self._sensed_at_s = self.time_s
         return kinematics.frame_position(frame)
+
+    def reanchor_model(self, sensed: dict) -> float:
+        """Turns the controller's model about its held soles onto the waist's sensed attitude
+        (:mod:`expert.model_reanchoring`); its joints stay. Returns the turn [rad]; 0 with no
+        sole held or ``reanchor`` off."""
+        frames = [c.frame for c in self.controller.qp.contacts.values()]
+        soles = [f for f in frames if f in SOLE_FRAMES.values()]
+        if not (self.reanchor and soles):
+            return 0.0
+        self.sensed_frame_position(soles[0], sensed)  # the sensed kinematics at this tick
+        controller = self.controller
+        controller.q, turn_rad = reanchored_configuration(
+            controller.robot, controller.q, controller.sensed_kinematics.base_world.rotation,
+            soles)
+        controller.robot.update(controller.q, controller.v)
+        return turn_rad
 
     def model_target(self, limb: str, frame: str, world_point: np.ndarray,
                      sensed: dict) -> np.ndarray:
@@ -1406,6 +1426,7 @@ class AddContact(State):
 
     def run(self, context: ClimbContext, sensed: dict) -> bool:
         limb = self.target.limb
+        context.reanchor_model(sensed)  # the new contact where the real frame is, not the model's
         context.anchors[self.target.frame] = context.sensed_frame_position(self.target.frame,
                                                                            sensed)
         context.drop_limb_tasks(limb)

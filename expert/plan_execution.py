@@ -49,12 +49,15 @@ class PlanExecution:
             the controller holds them (None: the shifts go to the plan's postures).
         swing_postures: solves the posture of a sole's transfer at its waypoints (None: the
             body goes straight to the plan's posture while the sole is carried).
+        reanchor_model: before each contact is made, turn the controller's model about its
+            held soles onto the robot's sensed attitude (:mod:`expert.model_reanchoring`).
     """
 
     def __init__(self, plan: Plan, start: int, stop: int, observation: np.ndarray,
                  controller: Controller | None = None, grasp_retries: int = 2,
                  online_postures: OnlinePostures | None = None,
-                 swing_postures: OnlinePostures | None = None) -> None:
+                 swing_postures: OnlinePostures | None = None,
+                 reanchor_model: bool = True) -> None:
         if not 0 <= start < stop < len(plan.stances):
             raise ControllerError(f"plan execution from stance {start} to {stop}: the plan "
                                   f"has stances 0 to {len(plan.stances) - 1}, start < stop")
@@ -62,6 +65,7 @@ class PlanExecution:
         self.context = ClimbContext.on_planned_stance(self.controller, plan, start, observation)
         self.context.online_postures = online_postures
         self.context.swing_postures = swing_postures
+        self.context.reanchor = reanchor_model
         self.queue: deque[State] = deque(state for index in range(start + 1, stop + 1)
                                          for state in change_states(plan, index))
         self.failure = ""

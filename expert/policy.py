@@ -108,6 +108,10 @@ class ExpertConfig:
         jaw_torque_fraction: the QP loads each held clamp's jaw with at most this share of
             the gripper preset's jaw torque limit
             (:class:`expert.constraints.JawTorqueConstraint`); None (the default): no bound.
+        reanchor_model: before each contact is made, the controller's model is turned about
+            its held soles onto the robot's sensed attitude (:mod:`expert.model_reanchoring`);
+            False: the model keeps the attitude it integrated (the default climb then stopped
+            at its first step to rung 2, the model's waist 0.10 rad off the real one).
     """
 
     direction: str = "up"
@@ -119,6 +123,7 @@ class ExpertConfig:
     swing_postures: bool = True
     sag_feedforward: bool = False
     jaw_torque_fraction: float | None = None
+    reanchor_model: bool = True
 
     def __post_init__(self) -> None:
         if self.direction not in ALLOWED_DIRECTIONS:
@@ -132,7 +137,7 @@ class ExpertConfig:
 # ExpertConfig's fields that shape how a plan is run, not the plan: left out of the plans' keys
 # (PlanCache.key), so that one plan serves every way of running it.
 EXECUTION_ONLY_FIELDS = ("replan_online", "swing_postures", "sag_feedforward",
-                         "jaw_torque_fraction")
+                         "jaw_torque_fraction", "reanchor_model")
 
 
 # Every registered id (ladder_env.ENV_IDS); the target rung comes from the environment's task.
@@ -142,7 +147,10 @@ EXPERT_CONFIGS: dict[str, ExpertConfig] = {
     # With swing postures the descent's first step (the lower sole up beside the other) ends
     # in a body from which the left hand's unload timed out 238 N off at 27.1 s (firm, seed 0;
     # without them the first rung down is made by 48.2 s).
-    "LadderDescend-v0": ExpertConfig(direction="down", swing_postures=False),
+    # Re-anchored at each contact, the descent's left foot did not make its contact on
+    # rung 4 (firm, seed 0: tests/test_expert_descent.py), which it makes without.
+    "LadderDescend-v0": ExpertConfig(direction="down", swing_postures=False,
+                                     reanchor_model=False),
     "LadderToScaffold-v0": ExpertConfig(to_landing=True),
     "InclinedLadderClimb-v0": ExpertConfig(to_landing=True),
 }
@@ -364,7 +372,8 @@ class ExpertPolicy:
         self.execution = PlanExecution(
             self.plan, 0, len(self.plan.stances) - 1, observation, controller=controller,
             online_postures=online if self.config.replan_online else None,
-            swing_postures=online if self.config.swing_postures else None)
+            swing_postures=online if self.config.swing_postures else None,
+            reanchor_model=self.config.reanchor_model)
 
     def act(self, observation: np.ndarray) -> np.ndarray:
         """The action for ``observation`` (float32, in the environment's action space)."""
