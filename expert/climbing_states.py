@@ -277,36 +277,42 @@ class ClimbContext:
         measured = rotation @ sensed[field_name][:3]
         return measured - self._beyond_sensor_weight(site)
 
-    def sensed_frame_position(self, frame: str, sensed: dict) -> np.ndarray:
-        """(3,) [m] where the real robot's ``frame`` is, world axes: the closed chain from the
-        sensors (:class:`expert.sensed_kinematics.SensedKinematics`), anchored at the QP's
-        soles (its clamps when no sole is held: a bar moves centimetres in a loose clamp, a
-        sole does not on its surface): where ``anchors`` has them, else where the model holds
-        them. Computed once per tick."""
+    def held_soles(self) -> list[str]:
+        """The frames of the soles the QP holds now."""
+        return [c.frame for c in self.controller.qp.contacts.values()
+                if c.frame in SOLE_FRAMES.values()]
+
+    def sensed_kinematics(self, sensed: dict):
+        """The real robot's closed chain from the sensors
+        (:class:`expert.sensed_kinematics.SensedKinematics`), anchored at the QP's soles (its
+        clamps when no sole is held: a bar moves centimetres in a loose clamp, a sole does not
+        on its surface): where ``anchors`` has them, else where the model holds them.
+        Updated once per tick."""
         kinematics = self.controller.sensed_kinematics
         if self._sensed_at_s != self.time_s:
-            frames = [c.frame for c in self.controller.qp.contacts.values()]
-            soles = [f for f in frames if f in SOLE_FRAMES.values()]
+            frames = self.held_soles() or [c.frame for c in self.controller.qp.contacts.values()]
             anchors = {f: self.anchors[f] if f in self.anchors else
                        self.robot.data.oMf[self.robot.frame_id(f)].translation
-                       for f in (soles or frames)}
+                       for f in frames}
             kinematics.update(sensed, anchors)
             self._sensed_at_s = self.time_s
-        return kinematics.frame_position(frame)
+        return kinematics
+
+    def sensed_frame_position(self, frame: str, sensed: dict) -> np.ndarray:
+        """(3,) [m] where the real robot's ``frame`` is, world axes (:meth:`sensed_kinematics`)."""
+        return self.sensed_kinematics(sensed).frame_position(frame)
 
     def reanchor_model(self, sensed: dict) -> float:
         """Turns the controller's model about its held soles onto the waist's sensed attitude
         (:mod:`expert.model_reanchoring`); its joints stay. Returns the turn [rad]; 0 with no
         sole held or ``reanchor`` off."""
-        frames = [c.frame for c in self.controller.qp.contacts.values()]
-        soles = [f for f in frames if f in SOLE_FRAMES.values()]
+        soles = self.held_soles()
         if not (self.reanchor and soles):
             return 0.0
-        self.sensed_frame_position(soles[0], sensed)  # the sensed kinematics at this tick
+        waist_world = self.sensed_kinematics(sensed).base_world.rotation
         controller = self.controller
-        controller.q, turn_rad = reanchored_configuration(
-            controller.robot, controller.q, controller.sensed_kinematics.base_world.rotation,
-            soles)
+        controller.q, turn_rad = reanchored_configuration(controller.robot, controller.q,
+                                                          waist_world, soles)
         controller.robot.update(controller.q, controller.v)
         return turn_rad
 
