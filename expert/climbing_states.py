@@ -282,6 +282,13 @@ class ClimbContext:
         return [c.frame for c in self.controller.qp.contacts.values()
                 if c.frame in SOLE_FRAMES.values()]
 
+    def observe_level_soles(self, sensed: dict) -> None:
+        """Gives the soles the QP holds on the floor or the landing (level, flat) to the ankle
+        stiffness estimate (:mod:`expert.ankle_stiffness_estimation`)."""
+        level = [SOLE_FRAMES[limb] for limb in self.controller.qp.contacts
+                 if limb in SOLE_FRAMES and self.surfaces.get(limb) in GROUND]
+        self.controller.ankle_stiffness.observe(sensed, level)
+
     def sensed_kinematics(self, sensed: dict):
         """The real robot's closed chain from the sensors
         (:class:`expert.sensed_kinematics.SensedKinematics`), anchored at the QP's soles (its

@@ -24,6 +24,7 @@ from expert.constraints import (
 )
 from expert.contacts import Contact
 from expert.robot_model import RobotModel
+from expert.ankle_stiffness_estimation import AnkleStiffnessEstimator
 from expert.sensed_kinematics import SensedKinematics
 from expert.servo_sag import ServoSagFeedForward
 from expert.servo_torque_guard import ServoTorqueGuard
@@ -80,6 +81,8 @@ class Controller:
         self.jaw_commands = self.jaw_targets.copy()  # the servo targets sent, moving to them
         self.compensation = ComplianceCompensation(self.robot)
         self.sensed_kinematics = SensedKinematics()  # where the real frames are, on demand
+        # The ankle bushes' stiffness the sensed kinematics reads them with, from the level soles.
+        self.ankle_stiffness = AnkleStiffnessEstimator(self.sensed_kinematics)
         self.force_controls: list = []  # GripperForceControl, SoleLoadControl: updated every tick
         # The body servos' targets bounded by their torque limits (None sends the model's q).
         self.torque_guard: ServoTorqueGuard | None = ServoTorqueGuard(
@@ -182,6 +185,7 @@ class Controller:
             self.sag_feedforward.reset()
         self.v = np.zeros(self.robot.nv)
         self.robot.update(self.q, self.v)
+        self.ankle_stiffness.reset()
         self.diagnostics = Diagnostics()
 
     # -- the loop -----------------------------------------------------------------------------

@@ -51,13 +51,16 @@ class PlanExecution:
             body goes straight to the plan's posture while the sole is carried).
         reanchor_model: before each contact is made, turn the controller's model about its
             held soles onto the robot's sensed attitude (:mod:`expert.model_reanchoring`).
+        estimate_ankle_stiffness: estimate the ankle bushes' stiffness from the soles held on
+            level ground, for the sensed kinematics (:mod:`expert.ankle_stiffness_estimation`;
+            False: the nominal stiffness throughout).
     """
 
     def __init__(self, plan: Plan, start: int, stop: int, observation: np.ndarray,
                  controller: Controller | None = None, grasp_retries: int = 2,
                  online_postures: OnlinePostures | None = None,
                  swing_postures: OnlinePostures | None = None,
-                 reanchor_model: bool = True) -> None:
+                 reanchor_model: bool = True, estimate_ankle_stiffness: bool = True) -> None:
         if not 0 <= start < stop < len(plan.stances):
             raise ControllerError(f"plan execution from stance {start} to {stop}: the plan "
                                   f"has stances 0 to {len(plan.stances) - 1}, start < stop")
@@ -66,6 +69,7 @@ class PlanExecution:
         self.context.online_postures = online_postures
         self.context.swing_postures = swing_postures
         self.context.reanchor = reanchor_model
+        self.estimate_ankle_stiffness = estimate_ankle_stiffness
         self.queue: deque[State] = deque(state for index in range(start + 1, stop + 1)
                                          for state in change_states(plan, index))
         self.failure = ""
@@ -130,6 +134,8 @@ class PlanExecution:
         """One control tick: the action for ``observation``. After the last state the
         controller holds the final stance."""
         sensed = self.controller.parse(observation)
+        if self.estimate_ankle_stiffness:
+            self.context.observe_level_soles(sensed)
         self.machine.tick(self.context, sensed, self.context.time_s)
         self.context.feet_force_feedback(sensed)
         action = self.controller.step(observation, sensed)

@@ -112,6 +112,9 @@ class ExpertConfig:
             its held soles onto the robot's sensed attitude (:mod:`expert.model_reanchoring`);
             False: the model keeps the attitude it integrated (the default climb then stopped
             at its first step to rung 2, the model's waist 0.10 rad off the real one).
+        estimate_ankle_stiffness: the ankle bushes' stiffness is estimated from the soles on
+            level ground and read by the sensed kinematics
+            (:mod:`expert.ankle_stiffness_estimation`); False: the nominal 5000 N m/rad.
     """
 
     direction: str = "up"
@@ -124,6 +127,7 @@ class ExpertConfig:
     sag_feedforward: bool = False
     jaw_torque_fraction: float | None = None
     reanchor_model: bool = True
+    estimate_ankle_stiffness: bool = True
 
     def __post_init__(self) -> None:
         if self.direction not in ALLOWED_DIRECTIONS:
@@ -137,7 +141,7 @@ class ExpertConfig:
 # ExpertConfig's fields that shape how a plan is run, not the plan: left out of the plans' keys
 # (PlanCache.key), so that one plan serves every way of running it.
 EXECUTION_ONLY_FIELDS = ("replan_online", "swing_postures", "sag_feedforward",
-                         "jaw_torque_fraction", "reanchor_model")
+                         "jaw_torque_fraction", "reanchor_model", "estimate_ankle_stiffness")
 
 
 # Every registered id (ladder_env.ENV_IDS); the target rung comes from the environment's task.
@@ -373,7 +377,8 @@ class ExpertPolicy:
             self.plan, 0, len(self.plan.stances) - 1, observation, controller=controller,
             online_postures=online if self.config.replan_online else None,
             swing_postures=online if self.config.swing_postures else None,
-            reanchor_model=self.config.reanchor_model)
+            reanchor_model=self.config.reanchor_model,
+            estimate_ankle_stiffness=self.config.estimate_ankle_stiffness)
 
     def act(self, observation: np.ndarray) -> np.ndarray:
         """The action for ``observation`` (float32, in the environment's action space)."""

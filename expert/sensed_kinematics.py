@@ -9,8 +9,10 @@ the closed kinematic chain between contacts"):
 
 * every servo joint from its encoder;
 * each bush hinge's deflection from its force sensor, which sits just past the hinge: the
-  sensed moment about the hinge axis over the bush's known stiffness (statics: the spring
-  carries the moment; its damping and the hand's inertia are neglected);
+  sensed moment about the hinge axis over the bush's stiffness (statics: the spring carries
+  the moment; its damping and the hand's inertia are neglected). The stiffness is the nominal
+  one until :meth:`SensedKinematics.set_bush_stiffness` gives an estimate (the ankles':
+  :mod:`expert.ankle_stiffness_estimation`);
 * the waist's attitude from the chest IMU, through the sensed chest joints;
 * the waist's position such that the contacts' frames are, on average, where the controller's
   model holds them (the QP's no-motion constraints keep them where the contacts were made).
@@ -71,8 +73,11 @@ class SensedKinematics:
             # origin), in the sensor's axes.
             lever = frame.placement.rotation.T @ frame.placement.translation
             q_index = [model.idx_qs[model.getJointId(h)] for h in hinges]
-            self._bushes.append((field_name, lever, q_index, float(stiffness)))
-        self._bush_q = np.array([i for _, _, q_index, _ in self._bushes for i in q_index])
+            self._bushes.append((field_name, lever, q_index))
+        self._bush_q = np.array([i for _, _, q_index in self._bushes for i in q_index])
+        # Per bush hinge (roll, pitch of each sensor), its stiffness [N m/rad].
+        self._bush_stiffness = np.repeat([float(k) for *_, k in BUSH_SENSORS], 2)
+        self._hinge_moments = np.zeros(len(self._bush_q))
         self._bush_angles = np.zeros(len(self._bush_q))
         self.q = pin.neutral(model)
         self.base_world = pin.SE3.Identity()  # the waist's sensed placement, world
@@ -86,15 +91,39 @@ class SensedKinematics:
             frame = self._frame_ids[name] = self.model.getFrameId(name)
         return frame
 
+    def set_bush_stiffness(self, field_name: str, stiffness_nm_per_rad: float) -> None:
+        """The stiffness [N m/rad] of both hinges of the bush before sensor ``field_name``
+        (one of BUSH_SENSORS', "wrench_right_ankle" for instance)."""
+        names = [name for name, *_ in self._bushes]
+        if field_name not in names:
+            raise ControllerError(f"no bush before a sensor named {field_name!r}; the bushes' "
+                                  f"sensors are {names}")
+        if not (np.isfinite(stiffness_nm_per_rad) and stiffness_nm_per_rad > 0.0):
+            raise ControllerError(f"bush stiffness {stiffness_nm_per_rad!r} N m/rad of "
+                                  f"{field_name!r} must be finite and > 0")
+        i = names.index(field_name)
+        self._bush_stiffness[2 * i:2 * i + 2] = stiffness_nm_per_rad
+
+    def bush_stiffness_nm_per_rad(self, field_name: str) -> float:
+        """The stiffness [N m/rad] the bush before sensor ``field_name`` is read with."""
+        names = [name for name, *_ in self._bushes]
+        return float(self._bush_stiffness[2 * names.index(field_name)])
+
+    def hinge_moments_nm(self, sensed: dict[str, np.ndarray]) -> np.ndarray:
+        """(8,) [N m] the moment of each sensor's wrench about its bush's hinges (roll, pitch
+        of each of BUSH_SENSORS in turn), sensor axes: torque + lever x force."""
+        moments = self._hinge_moments
+        for i, (field_name, lever, _) in enumerate(self._bushes):
+            fx, fy, fz, tx, ty, _ = sensed[field_name]
+            moments[2 * i] = tx + lever[1] * fz - lever[2] * fy
+            moments[2 * i + 1] = ty + lever[2] * fx - lever[0] * fz
+        return moments
+
     def bush_deflections_rad(self, sensed: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
         """(q indices, angles [rad]) of the bush hinges, from their force sensors' readings:
         the moment of the sensed wrench about the hinges over their stiffness."""
-        angles = self._bush_angles
-        for i, (field_name, lever, _, stiffness) in enumerate(self._bushes):
-            fx, fy, fz, tx, ty, _ = sensed[field_name]
-            # The moment about the hinges, sensor axes: torque + lever x force (x and y).
-            angles[2 * i] = (tx + lever[1] * fz - lever[2] * fy) / stiffness
-            angles[2 * i + 1] = (ty + lever[2] * fx - lever[0] * fz) / stiffness
+        angles = np.divide(self.hinge_moments_nm(sensed), self._bush_stiffness,
+                           out=self._bush_angles)
         return self._bush_q, np.clip(angles, -MAX_BUSH_DEFLECTION_RAD, MAX_BUSH_DEFLECTION_RAD)
 
     def update(self, sensed: dict[str, np.ndarray],

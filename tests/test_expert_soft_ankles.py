@@ -1,5 +1,6 @@
 """The expert on soft ankle bushes (the low end of the reference's range, 400 N m/rad): the
-turn on the bushes the sensed kinematics sees (a free limb's target goes through it), and the
+turn on the bushes the sensed kinematics sees (a free limb's target goes through it), the
+bushes' stiffness the expert estimates standing (expert.ankle_stiffness_estimation), and the
 rocking damping that keeps
 the standing robot up while its arms reach (without it the integral compensation alone lets the
 rocking grow until the robot falls back)."""
@@ -21,6 +22,7 @@ SOFT_ANKLE_NM_PER_RAD = 420.0
 SOFT_ANKLE_NMS_PER_RAD = 14.5  # the nominal damping ratio, as randomize keeps it
 WIDE_NORM_LADDER = ladder_preset("iso14122").replace(clear_width=0.60)
 REACH_STEPS = 1400  # 7 s: the first clamp's transfer and approach
+ESTIMATE_CHECK_STEPS = 400  # the sensed bushes checked over the reach's last 2 s
 
 
 def test_the_sensed_kinematics_turns_the_robot_about_its_soles_by_the_imu():
@@ -60,18 +62,27 @@ def reach_on_soft_ankles(damping_s: float) -> dict:
         policy = ExpertPolicy(env)
         obs, info = env.reset(seed=0)
         policy.reset(obs, info)
-        tilts, failure = [], "none"
-        for _ in range(REACH_STEPS):
+        tilts, bush_errors, failure = [], [], "none"
+        for step in range(REACH_STEPS):
             obs, _, terminated, truncated, info = env.step(policy.act(obs))
             tilts.append(np.max(np.abs(sim.data.qpos[bushes])))  # the bushes' deflection
+            if step >= REACH_STEPS - ESTIMATE_CHECK_STEPS:
+                controller = policy.execution.controller
+                _, sensed_bushes = controller.sensed_kinematics.bush_deflections_rad(
+                    controller.parse(obs))
+                bush_errors.append(np.abs(sensed_bushes[:4] - sim.data.qpos[bushes]))
             if terminated or truncated:
                 failure = info["failure"]
                 break
     finally:
         climbing_states.COM_ROCKING_DAMPING_S = saved
         env.close()
+    estimator = policy.execution.controller.ankle_stiffness
     return {"failure": failure, "peak_bush_rad": float(np.max(tilts)),
-            "expert_failure": policy.failure, "state": policy.state_name}
+            "expert_failure": policy.failure, "state": policy.state_name,
+            "stiffness_nm_per_rad": {s: estimator.stiffness_nm_per_rad(s)
+                                     for s in ("r_sole", "l_sole")},
+            "bush_error_rad": float(np.max(bush_errors)) if bush_errors else np.inf}
 
 
 @pytest.fixture(scope="module")
@@ -95,3 +106,15 @@ def test_the_damping_rocks_the_robot_less_than_the_integral_term_alone(reaches):
     assert damped["peak_bush_rad"] < 0.1
     assert undamped["failure"] != "none" or (
         undamped["peak_bush_rad"] > 1.5 * damped["peak_bush_rad"]), undamped
+
+
+def test_the_expert_finds_the_soft_bushes_stiffness_standing_and_reads_them_with_it(reaches):
+    damped = reaches[climbing_states.COM_ROCKING_DAMPING_S]
+    print(f"estimated ankle stiffness on {SOFT_ANKLE_NM_PER_RAD:.0f} N m/rad: "
+          f"{damped['stiffness_nm_per_rad']}, sensed bush error {damped['bush_error_rad']:.4f} "
+          f"rad of {damped['peak_bush_rad']:.3f}")
+    for sole, stiffness in damped["stiffness_nm_per_rad"].items():
+        # 12 times softer than the nominal 5000 N m/rad it starts from.
+        assert stiffness == pytest.approx(SOFT_ANKLE_NM_PER_RAD, rel=0.15), (sole, damped)
+    # Read with the nominal stiffness the bushes would be sensed at 1/12 of their turn.
+    assert damped["bush_error_rad"] < 0.25 * damped["peak_bush_rad"], damped
