@@ -13,7 +13,8 @@ The robot stands in LadderClimb-v0 and the controller runs in closed loop on it.
 and 99th percentile [ms] of the tick, and of one ``mujoco.mj_step`` of the same scene (1 ms of
 physics; one control period is 5 of them), and their ratio. The seed paper reports about 1 ms
 for the whole tick with 3 or 4 contacts (LSSOL, i7 2.6 GHz); this project's goal is 0.5 ms
-with 4 contacts. ``--hand-change`` first times every tick of an on-ladder hand change (about 20
+with 4 contacts. Last, the time the ankle bushes' stiffness estimate adds to a standing tick
+(its sample of both level soles, :mod:`expert.ankle_stiffness_estimation`). ``--hand-change`` first times every tick of an on-ladder hand change (about 20
 collision pairs within 5 cm of the robot, the expert's climbing states; it plans first).
 """
 
@@ -30,6 +31,7 @@ import mujoco
 import numpy as np
 
 import ladder_env  # noqa: F401
+from expert.ankle_stiffness_estimation import SAMPLE_EVERY_TICKS
 from expert.constraints import CollisionConstraint
 from expert.contacts import clamp_on_bar, sole_on_plane, with_frictionless_walls
 from expert.controller import Controller
@@ -49,7 +51,11 @@ COLLISION_PAIRS = [("r_knee_cover", "rung_2"), ("l_knee_cover", "rung_2"), ("r_s
 
 
 def tick_times(n_contacts: int, ticks: int, with_collisions: bool = False,
-               eliminate_contact_motion: bool = True) -> np.ndarray:
+               eliminate_contact_motion: bool = True,
+               ankle_sample_times: list[float] | None = None) -> np.ndarray:
+    """The ticks' times [s]; ``ankle_sample_times`` (if given) gets, per tick, the time of the
+    ankle stiffness estimate's sample of both level soles (``AnkleStiffnessEstimator.observe``,
+    what the expert adds to a standing tick)."""
     env = gym.make("LadderClimb-v0")
     obs, _ = env.reset(seed=0)
     controller = Controller()
@@ -74,7 +80,15 @@ def tick_times(n_contacts: int, ticks: int, with_collisions: bool = False,
         action = controller.step(obs)
         times[i] = time.perf_counter() - start
         obs, *_ = env.step(action)
+        if ankle_sample_times is not None:
+            sensed = controller.parse(obs)
+            start = time.perf_counter()
+            controller.ankle_stiffness.sample_every_ticks = 1  # time a sample each tick
+            controller.ankle_stiffness.observe(sensed, ("r_sole", "l_sole"))
+            ankle_sample_times.append(time.perf_counter() - start)
     env.close()
+    if ankle_sample_times is not None:
+        del ankle_sample_times[:ticks // 10]
     return times[ticks // 10:]  # leave out the first ticks (allocation, first factorization)
 
 
@@ -140,14 +154,22 @@ def main() -> None:
     print(f"{'contacts':<16}{'tick median [ms]':>18}{'tick p99 [ms]':>15}"
           f"{'mj_step median [ms]':>21}{'tick / mj_step':>16}{'full QP median [ms]':>21}"
           f"{'full / tick':>13}")
+    ankle_samples: list[float] = []
     for n, collisions in ((2, False), (3, False), (4, False), (4, True)):
-        tick = tick_times(n, args.ticks, collisions)
+        tick = tick_times(n, args.ticks, collisions,
+                          ankle_sample_times=ankle_samples if n == 2 else None)
         # The same QP with the contacts' equalities kept as rows (no null-space elimination).
         full = np.median(tick_times(n, args.ticks, collisions, eliminate_contact_motion=False))
         label = f"{n} + {len(COLLISION_PAIRS)} pairs" if collisions else str(n)
         print(f"{label:<16}{1e3 * np.median(tick):>18.3f}{1e3 * np.percentile(tick, 99):>15.3f}"
               f"{1e3 * step_median:>21.3f}{np.median(tick) / step_median:>16.1f}"
               f"{1e3 * full:>21.3f}{full / np.median(tick):>13.2f}")
+        if n == 2:
+            two_contact_tick = np.median(tick)
+    print(f"ankle stiffness sample of both level soles: median "
+          f"{1e3 * np.median(ankle_samples):.3f} ms, "
+          f"{np.median(ankle_samples) / two_contact_tick:.2f} of the 2-contact tick (the expert "
+          f"samples one tick in {SAMPLE_EVERY_TICKS})")
 
 
 if __name__ == "__main__":

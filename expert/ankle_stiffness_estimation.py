@@ -31,13 +31,19 @@ from models.hrp2 import spec as hrp2_spec
 
 # Per sole frame: its sensor's observation field, and that bush's index in BUSH_SENSORS.
 ANKLE_BUSHES = {"r_sole": ("wrench_right_ankle", 0), "l_sole": ("wrench_left_ankle", 1)}
-# The nominal stiffness's weight, as squared hinge moment [(N m)^2]: 50 samples of a 5 N m
-# moment (a quarter second of standing), so that a few seconds on the floor outweigh it.
-PRIOR_WEIGHT_NM2 = 50 * 5.0**2
+# The nominal stiffness's weight, as squared hinge moment [(N m)^2]: 12 samples of a 5 N m
+# moment (a quarter second of standing at SAMPLE_EVERY_TICKS), so that a few seconds on the
+# floor outweigh it (standing still, the moments are a few N m: 50 samples' weight left the
+# estimate of a 420 N m/rad bush at 530 after 7 s).
+PRIOR_WEIGHT_NM2 = 12 * 5.0**2
 MIN_SOLE_LOAD_N = 100.0  # a lighter sole may rest on an edge, not flat
 # The centre of pressure within this fraction of the sole's half-extent from its ankle: beyond,
 # the sole may be rolling onto an edge.
 COP_MARGIN = 0.6
+# One sample every this many calls of observe() (every 20 ms at 200 Hz): consecutive ticks'
+# readings are nearly the same, and a sample costs 0.13 ms, a sixth of a standing tick
+# (benchmarks/controller_speed.py).
+SAMPLE_EVERY_TICKS = 4
 # The estimate is kept within the public models' range widened by this factor either side.
 STIFFNESS_RANGE_WIDENING = 2.0
 
@@ -51,11 +57,13 @@ class AnkleStiffnessEstimator:
         min_load_n: the least normal force [N] on a sole to sample it.
         cop_margin: the centre of pressure's largest offset from the ankle, as a fraction of
             the sole's half-extent, to sample it.
+        sample_every_ticks: observe() samples once in this many calls.
     """
 
     def __init__(self, kinematics: SensedKinematics,
                  prior_weight_nm2: float = PRIOR_WEIGHT_NM2,
-                 min_load_n: float = MIN_SOLE_LOAD_N, cop_margin: float = COP_MARGIN) -> None:
+                 min_load_n: float = MIN_SOLE_LOAD_N, cop_margin: float = COP_MARGIN,
+                 sample_every_ticks: int = SAMPLE_EVERY_TICKS) -> None:
         if not (np.isfinite(prior_weight_nm2) and prior_weight_nm2 > 0.0):
             raise ControllerError(f"prior_weight_nm2 = {prior_weight_nm2!r} (N m)^2 must be "
                                   "finite and > 0")
@@ -63,6 +71,10 @@ class AnkleStiffnessEstimator:
             raise ControllerError(f"min_load_n = {min_load_n!r} N must be finite and > 0")
         if not 0.0 < cop_margin <= 1.0:
             raise ControllerError(f"cop_margin = {cop_margin!r} must be in (0, 1]")
+        if not (isinstance(sample_every_ticks, int) and sample_every_ticks >= 1):
+            raise ControllerError(f"sample_every_ticks = {sample_every_ticks!r} must be an "
+                                  "integer >= 1")
+        self.sample_every_ticks = sample_every_ticks
         self.kinematics = kinematics
         self.prior_weight_nm2 = float(prior_weight_nm2)
         self.min_load_n = float(min_load_n)
@@ -84,6 +96,7 @@ class AnkleStiffnessEstimator:
         self._moment_deflection = dict.fromkeys(ANKLE_BUSHES, 0.0)  # sum of M . theta
         self._moment_squared = dict.fromkeys(ANKLE_BUSHES, 0.0)  # sum of M . M
         self.samples = dict.fromkeys(ANKLE_BUSHES, 0)
+        self._calls = 0
         for sole in ANKLE_BUSHES:
             self._publish(sole)
 
@@ -96,9 +109,13 @@ class AnkleStiffnessEstimator:
 
     def observe(self, sensed: dict[str, np.ndarray], level_soles: Iterable[str]) -> None:
         """Takes a sample of each of ``level_soles`` (sole frames held flat on level ground)
-        that is loaded and whose centre of pressure is well inside it."""
+        that is loaded and whose centre of pressure is well inside it, at one call in
+        ``sample_every_ticks``."""
         level_soles = list(level_soles)
         if not level_soles:
+            return
+        self._calls += 1
+        if (self._calls - 1) % self.sample_every_ticks:
             return
         for sole in level_soles:
             if sole not in ANKLE_BUSHES:

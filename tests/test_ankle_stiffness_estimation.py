@@ -49,7 +49,7 @@ def level_right_sole_reading(kinematics: SensedKinematics, rng: np.random.Genera
 def estimate_from(samples: int, seed: int = 0, load_n: float = LOAD_N,
                   moment_scale_nm: float = 15.0):
     kinematics = SensedKinematics()
-    estimator = AnkleStiffnessEstimator(kinematics)
+    estimator = AnkleStiffnessEstimator(kinematics, sample_every_ticks=1)
     rng = np.random.default_rng(seed)
     for _ in range(samples):
         moment = rng.uniform(-moment_scale_nm, moment_scale_nm, 2)
@@ -82,6 +82,16 @@ def test_the_sole_is_sampled_only_loaded_and_with_its_pressure_inside():
     assert edge.samples["r_sole"] < 10
 
 
+def test_one_call_in_sample_every_ticks_is_sampled():
+    kinematics = SensedKinematics()
+    estimator = AnkleStiffnessEstimator(kinematics, sample_every_ticks=4)
+    rng = np.random.default_rng(3)
+    for _ in range(10):
+        sensed = level_right_sole_reading(kinematics, rng, np.array([10.0, 5.0]))
+        estimator.observe(sensed, ["r_sole"])
+    assert estimator.samples["r_sole"] == 3  # calls 1, 5 and 9
+
+
 def test_reset_forgets_the_samples():
     kinematics, estimator = estimate_from(100)
     estimator.reset()
@@ -96,6 +106,8 @@ def test_bad_input_is_refused_with_what_is_allowed():
         AnkleStiffnessEstimator(kinematics).stiffness_nm_per_rad("r_foot")
     with pytest.raises(ControllerError, match="prior_weight_nm2"):
         AnkleStiffnessEstimator(kinematics, prior_weight_nm2=float("nan"))
+    with pytest.raises(ControllerError, match="sample_every_ticks"):
+        AnkleStiffnessEstimator(kinematics, sample_every_ticks=0)
     with pytest.raises(ControllerError, match="cop_margin"):
         AnkleStiffnessEstimator(kinematics, cop_margin=1.5)
     with pytest.raises(ControllerError, match="wrench_right_knee"):
