@@ -14,8 +14,9 @@ and 99th percentile [ms] of the tick, and of one ``mujoco.mj_step`` of the same 
 physics; one control period is 5 of them), and their ratio. The seed paper reports about 1 ms
 for the whole tick with 3 or 4 contacts (LSSOL, i7 2.6 GHz); this project's goal is 0.5 ms
 with 4 contacts. Last, the time the ankle bushes' stiffness estimate adds to a standing tick
-(its sample of both level soles, :mod:`expert.ankle_stiffness_estimation`). ``--hand-change`` first times every tick of an on-ladder hand change (about 20
-collision pairs within 5 cm of the robot, the expert's climbing states; it plans first).
+(its sample of both level soles, :mod:`expert.ankle_stiffness_estimation`). ``--hand-change``
+first times every tick of an on-ladder hand change (about 20 collision pairs within 5 cm of the
+robot, the expert's climbing states; it plans first).
 """
 
 from __future__ import annotations
@@ -74,6 +75,7 @@ def tick_times(n_contacts: int, ticks: int, with_collisions: bool = False,
     controller.add_task("com", ComTask(robot, robot.data.com[0].copy(), weight=100.0))
     controller.add_task("waist", FrameOrientationTask(robot, "waist", np.eye(3), weight=10.0))
     controller.add_task("posture", PostureTask(robot, controller.q.copy(), weight=1.0))
+    controller.ankle_stiffness.sample_every_ticks = 1  # time a sample at each tick
     times = np.empty(ticks)
     for i in range(ticks):
         start = time.perf_counter()
@@ -83,7 +85,6 @@ def tick_times(n_contacts: int, ticks: int, with_collisions: bool = False,
         if ankle_sample_times is not None:
             sensed = controller.parse(obs)
             start = time.perf_counter()
-            controller.ankle_stiffness.sample_every_ticks = 1  # time a sample each tick
             controller.ankle_stiffness.observe(sensed, ("r_sole", "l_sole"))
             ankle_sample_times.append(time.perf_counter() - start)
     env.close()

@@ -25,12 +25,12 @@ from collections.abc import Iterable
 import numpy as np
 import pinocchio as pin
 
-from expert.sensed_kinematics import SensedKinematics
+from expert.sensed_kinematics import SensedKinematics, waist_rotation_from_imu
 from models.errors import ControllerError
 from models.hrp2 import spec as hrp2_spec
 
-# Per sole frame: its sensor's observation field, and that bush's index in BUSH_SENSORS.
-ANKLE_BUSHES = {"r_sole": ("wrench_right_ankle", 0), "l_sole": ("wrench_left_ankle", 1)}
+# Per sole frame, the observation field of the force sensor over its bush.
+ANKLE_BUSHES = {"r_sole": "wrench_right_ankle", "l_sole": "wrench_left_ankle"}
 # The nominal stiffness's weight, as squared hinge moment [(N m)^2]: 12 samples of a 5 N m
 # moment (a quarter second of standing at SAMPLE_EVERY_TICKS), so that a few seconds on the
 # floor outweigh it (standing still, the moments are a few N m: 50 samples' weight left the
@@ -81,7 +81,8 @@ class AnkleStiffnessEstimator:
         self.cop_margin = float(cop_margin)
         model = kinematics.model
         self._data = model.createData()
-        self._servo_q = kinematics._servo_q
+        self._bush_index = {sole: kinematics.bush_index(field_name)
+                            for sole, field_name in ANKLE_BUSHES.items()}
         self._q = pin.neutral(model)  # bushes straight, the waist at the origin
         self._imu_frame = model.getFrameId("imu")
         self._sole_frames = {sole: model.getFrameId(sole) for sole in ANKLE_BUSHES}
@@ -122,22 +123,26 @@ class AnkleStiffnessEstimator:
                 raise ControllerError(f"no ankle bush above {sole!r}; the soles are "
                                       f"{list(ANKLE_BUSHES)}")
         moments = self.kinematics.hinge_moments_nm(sensed)
-        deflections = None
-        for sole in level_soles:
-            field_name, bush = ANKLE_BUSHES[sole]
-            moment = moments[2 * bush:2 * bush + 2]
-            if not self._flat(sensed[field_name], moment):
-                continue
-            if deflections is None:
-                deflections = self._level_sole_deflections_rad(sensed, level_soles)
+        flat = [sole for sole in level_soles
+                if self._flat(sensed[ANKLE_BUSHES[sole]], self._moment(moments, sole))]
+        if not flat:
+            return
+        deflections = self._level_sole_deflections_rad(sensed, flat)
+        for sole in flat:
+            moment = self._moment(moments, sole)
             self._moment_deflection[sole] += float(moment @ deflections[sole])
             self._moment_squared[sole] += float(moment @ moment)
             self.samples[sole] += 1
             self._publish(sole)
 
+    def _moment(self, moments_nm: np.ndarray, sole: str) -> np.ndarray:
+        """(roll, pitch) [N m] of ``sole``'s bush hinges, out of hinge_moments_nm()'s."""
+        i = self._bush_index[sole]
+        return moments_nm[2 * i:2 * i + 2]
+
     def _flat(self, wrench: np.ndarray, moment_nm: np.ndarray) -> bool:
         """Loaded, and its centre of pressure (about the hinges) within the margin."""
-        load = -wrench[2] if wrench[2] < 0.0 else wrench[2]
+        load = abs(wrench[2])
         if load < self.min_load_n:
             return False
         reach_x = self.cop_margin * min(hrp2_spec.SOLE_FRONT_M, hrp2_spec.SOLE_REAR_M) * load
@@ -150,14 +155,14 @@ class AnkleStiffnessEstimator:
         """Per sole, the (roll, pitch) [rad] of its bush hinges that levels it: the leg's
         attitude from the IMU and the encoders, the bush straight, against the level sole."""
         model, data, q = self.kinematics.model, self._data, self._q
-        q[self._servo_q] = sensed["joint_position"]
+        q[self.kinematics.servo_q] = sensed["joint_position"]
         pin.forwardKinematics(model, data, q)
         imu = pin.updateFramePlacement(model, data, self._imu_frame).rotation
-        w, x, y, z = sensed["imu_orientation"]
-        waist = pin.Quaternion(w, x, y, z).normalized().toRotationMatrix() @ imu.T
+        waist = waist_rotation_from_imu(sensed["imu_orientation"], imu)
         deflections = {}
         for sole in soles:
-            straight = waist @ pin.updateFramePlacement(model, data, self._sole_frames[sole]).rotation
+            straight = waist @ pin.updateFramePlacement(model, data,
+                                                        self._sole_frames[sole]).rotation
             # The hinges (roll about the straight sole's x, then pitch about its y) turn its z
             # onto the world's: up = R_x(roll) R_y(pitch) e_z, up in the straight sole's axes.
             up = straight[2]
@@ -172,4 +177,4 @@ class AnkleStiffnessEstimator:
         return float(np.clip(compliance, *self._compliance_bounds))
 
     def _publish(self, sole: str) -> None:
-        self.kinematics.set_bush_stiffness(ANKLE_BUSHES[sole][0], 1.0 / self._compliance(sole))
+        self.kinematics.set_bush_stiffness(ANKLE_BUSHES[sole], 1.0 / self._compliance(sole))

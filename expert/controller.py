@@ -25,7 +25,7 @@ from expert.constraints import (
 from expert.contacts import Contact
 from expert.robot_model import RobotModel
 from expert.ankle_stiffness_estimation import AnkleStiffnessEstimator
-from expert.sensed_kinematics import SensedKinematics
+from expert.sensed_kinematics import SensedKinematics, waist_rotation_from_imu
 from expert.servo_sag import ServoSagFeedForward
 from expert.servo_torque_guard import ServoTorqueGuard
 from expert.tasks import Task
@@ -166,9 +166,8 @@ class Controller:
         model, data = self.robot.model, self.robot.data
         pin.framesForwardKinematics(model, data, q)
         imu = data.oMf[self.robot.frame_id("imu")]
-        w, x, y, z = sensed["imu_orientation"]
-        world_imu = pin.Quaternion(w, x, y, z).normalized().toRotationMatrix()
-        q[3:7] = pin.Quaternion(world_imu @ imu.rotation.T).coeffs()
+        q[3:7] = pin.Quaternion(waist_rotation_from_imu(sensed["imu_orientation"],
+                                                        imu.rotation)).coeffs()
         pin.framesForwardKinematics(model, data, q)
         return q
 

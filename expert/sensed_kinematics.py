@@ -52,6 +52,15 @@ BUSH_SENSORS = (
 MAX_BUSH_DEFLECTION_RAD = 0.2
 
 
+def waist_rotation_from_imu(imu_orientation_wxyz: np.ndarray,
+                            imu_rotation_waist: np.ndarray) -> np.ndarray:
+    """(3, 3) the waist's world rotation from the chest IMU's sensed orientation (w, x, y, z;
+    normalized here) and the IMU frame's rotation in the waist's axes (the sensed chest
+    joints')."""
+    w, x, y, z = imu_orientation_wxyz
+    return pin.Quaternion(w, x, y, z).normalized().toRotationMatrix() @ imu_rotation_waist.T
+
+
 class SensedKinematics:
     """The sensed configuration of the full model, and its frames' placements.
 
@@ -64,7 +73,8 @@ class SensedKinematics:
         self.model = pinocchio_model(wrist_compliance=True)
         self.data = self.model.createData()
         model = self.model
-        self._servo_q = np.array([model.idx_qs[model.getJointId(n)] for n in SERVO_JOINTS])
+        # The servo joints' entries of q, in the order of the sensed joint_position.
+        self.servo_q = np.array([model.idx_qs[model.getJointId(n)] for n in SERVO_JOINTS])
         self._imu_frame = model.getFrameId("imu")
         self._bushes = []
         for field_name, site, hinges, stiffness in BUSH_SENSORS:
@@ -94,20 +104,24 @@ class SensedKinematics:
     def set_bush_stiffness(self, field_name: str, stiffness_nm_per_rad: float) -> None:
         """The stiffness [N m/rad] of both hinges of the bush before sensor ``field_name``
         (one of BUSH_SENSORS', "wrench_right_ankle" for instance)."""
+        i = self.bush_index(field_name)
+        if not (np.isfinite(stiffness_nm_per_rad) and stiffness_nm_per_rad > 0.0):
+            raise ControllerError(f"bush stiffness {stiffness_nm_per_rad!r} N m/rad of "
+                                  f"{field_name!r} must be finite and > 0")
+        self._bush_stiffness[2 * i:2 * i + 2] = stiffness_nm_per_rad
+
+    def bush_index(self, field_name: str) -> int:
+        """The index in BUSH_SENSORS of the bush before sensor ``field_name``; its hinges are
+        entries 2 i (roll) and 2 i + 1 (pitch) of hinge_moments_nm()."""
         names = [name for name, *_ in self._bushes]
         if field_name not in names:
             raise ControllerError(f"no bush before a sensor named {field_name!r}; the bushes' "
                                   f"sensors are {names}")
-        if not (np.isfinite(stiffness_nm_per_rad) and stiffness_nm_per_rad > 0.0):
-            raise ControllerError(f"bush stiffness {stiffness_nm_per_rad!r} N m/rad of "
-                                  f"{field_name!r} must be finite and > 0")
-        i = names.index(field_name)
-        self._bush_stiffness[2 * i:2 * i + 2] = stiffness_nm_per_rad
+        return names.index(field_name)
 
     def bush_stiffness_nm_per_rad(self, field_name: str) -> float:
         """The stiffness [N m/rad] the bush before sensor ``field_name`` is read with."""
-        names = [name for name, *_ in self._bushes]
-        return float(self._bush_stiffness[2 * names.index(field_name)])
+        return float(self._bush_stiffness[2 * self.bush_index(field_name)])
 
     def hinge_moments_nm(self, sensed: dict[str, np.ndarray]) -> np.ndarray:
         """(8,) [N m] the moment of each sensor's wrench about its bush's hinges (roll, pitch
@@ -134,16 +148,15 @@ class SensedKinematics:
         if not anchors_world:
             raise ControllerError("the sensed kinematics needs at least one anchor frame")
         model, data, q = self.model, self.data, self.q
-        q[self._servo_q] = sensed["joint_position"]
+        q[self.servo_q] = sensed["joint_position"]
         indices, angles = self.bush_deflections_rad(sensed)
         q[indices] = angles
         # One pass of the kinematics, the waist at the origin; the waist's world placement
         # then carries every frame (base_world).
         q[:7] = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
         pin.framesForwardKinematics(model, data, q)
-        w, x, y, z = sensed["imu_orientation"]
-        world_imu = pin.Quaternion(w, x, y, z).normalized().toRotationMatrix()
-        waist = world_imu @ data.oMf[self._imu_frame].rotation.T
+        waist = waist_rotation_from_imu(sensed["imu_orientation"],
+                                        data.oMf[self._imu_frame].rotation)
         frames = list(anchors_world)
         held = np.array([anchors_world[f] for f in frames], dtype=float)
         local = np.array([data.oMf[self.frame_id(f)].translation for f in frames])
