@@ -58,11 +58,22 @@ class OnlinePostures:
         settings: the planner's settings (weights, tolerance, torque fractions) the plan was
             made with.
         robot: a rigid model of its own (the solver moves its data).
+        swing_joint_limit_margin: the swing postures' weight per rad^2 of an actuated joint's
+            depth inside the band at its limits (``PostureWeights.joint_limit_margin``, the
+            band ``PostureProblem.joint_limit_margin_rad``), >= 0; 0: the plan's weight.
+
+    Raises:
+        ControllerError: a negative or NaN ``swing_joint_limit_margin``.
     """
 
     def __init__(self, ladder: LadderSpec, jaw_stop_rad: float, settings: PlannerSettings,
-                 robot: RobotModel | None = None) -> None:
+                 robot: RobotModel | None = None, swing_joint_limit_margin: float = 0.0
+                 ) -> None:
+        if not swing_joint_limit_margin >= 0.0:
+            raise ControllerError(f"swing_joint_limit_margin {swing_joint_limit_margin!r}; "
+                                  "allowed: a weight >= 0 per rad^2")
         self.ladder, self.jaw_stop_rad, self.settings = ladder, jaw_stop_rad, settings
+        self.swing_joint_limit_margin = float(swing_joint_limit_margin)
         self.robot = robot or RobotModel.load()
         self.collision = CollisionGeometry(ladder, self.robot.model, floor=True)
         self.collision.set_jaw_angles([jaw_stop_rad, jaw_stop_rad])
@@ -96,7 +107,8 @@ class OnlinePostures:
         waypoint of its transfer) instead, carrying no force and kept clear of every ladder
         shape, the other contacts held at ``held[limb]`` as in :meth:`posture` (a held clamp
         free to turn about its bar: fixed, the solve did not converge in 60 iterations, 3.6-4.1
-        s, on tasks-v0's seed 1009), the posture drawn to ``transition.q``; solved from
+        s, on tasks-v0's seed 1009), the posture drawn to ``transition.q`` and, with
+        ``swing_joint_limit_margin``, out of the bands at the joint limits; solved from
         ``q_init``.
 
         Raises:
@@ -109,6 +121,9 @@ class OnlinePostures:
         others = Stance(tuple(c for c in stance.contacts if c.limb != limb))
         _check_held(others, held)
         problem = self._problem(stance, transition.q)
+        if self.swing_joint_limit_margin > 0.0:
+            problem.weights = replace(problem.weights,
+                                      joint_limit_margin=self.swing_joint_limit_margin)
         # The carried limb's geoms against every ladder shape, its new surface included.
         problem.clearance_pairs = clearance_pairs(self.collision, others)
         for index, contact in enumerate(stance.contacts):

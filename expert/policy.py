@@ -61,6 +61,13 @@ HELD_TURN_WEIGHT = 10.0
 # down behind the ladder and takes its bar from behind, not from below it.
 DESCENT_CLAMP_TURN_RAD = 0.8
 
+# The swing postures' weight per rad^2 of a joint inside the band at its limits. Without it
+# the step of tasks-v0's climb seed 1006 (firm) asked the right hip pitch for -2.18 rad of its
+# -2.182 limit; the QP settled against its limits and the sole stopped 40 mm short. With it
+# the climb's firm seeds 1000-1009 climbed 3 of 10 (2.1 rungs, no fall) against 1 of 10
+# (1.6 rungs, a fall), the same plans (see the README).
+SWING_JOINT_LIMIT_MARGIN = 100.0
+
 
 def _climbing_planner() -> PlannerSettings:
     """The planner as the expert runs it: standing postures with the CoM drawn hard over the
@@ -102,6 +109,9 @@ class ExpertConfig:
             change solved on-line with the sole at its path's waypoints
             (:meth:`expert.online_postures.OnlinePostures.swing_posture`), then to the
             plan's; False: straight to the plan's.
+        swing_joint_limit_margin: the swing postures' weight per rad^2 of a joint's depth
+            inside the 0.1 rad band at its limits (:class:`expert.online_postures.
+            OnlinePostures`); 0: none, as in the plan.
         sag_feedforward: the body servos' targets lead the model's angles by the angle
             each servo gives up under the QP's joint torque
             (:class:`expert.servo_sag.ServoSagFeedForward`); False: the model's angles.
@@ -124,6 +134,7 @@ class ExpertConfig:
     plan_in_fresh_process: bool = True
     replan_online: bool = False
     swing_postures: bool = True
+    swing_joint_limit_margin: float = SWING_JOINT_LIMIT_MARGIN
     sag_feedforward: bool = False
     jaw_torque_fraction: float | None = None
     reanchor_model: bool = True
@@ -133,6 +144,9 @@ class ExpertConfig:
         if self.direction not in ALLOWED_DIRECTIONS:
             raise ControllerError(f"expert direction {self.direction!r}; allowed: "
                                   f"{ALLOWED_DIRECTIONS}")
+        if not self.swing_joint_limit_margin >= 0:
+            raise ControllerError(f"swing_joint_limit_margin {self.swing_joint_limit_margin!r}; "
+                                  "allowed: a weight >= 0 per rad^2")
         if self.jaw_torque_fraction is not None and not 0 < self.jaw_torque_fraction <= 1:
             raise ControllerError(f"jaw_torque_fraction {self.jaw_torque_fraction!r}; allowed: "
                                   "None or a share in (0, 1]")
@@ -140,8 +154,9 @@ class ExpertConfig:
 
 # ExpertConfig's fields that shape how a plan is run, not the plan: left out of the plans' keys
 # (PlanCache.key), so that one plan serves every way of running it.
-EXECUTION_ONLY_FIELDS = ("replan_online", "swing_postures", "sag_feedforward",
-                         "jaw_torque_fraction", "reanchor_model", "estimate_ankle_stiffness")
+EXECUTION_ONLY_FIELDS = ("replan_online", "swing_postures", "swing_joint_limit_margin",
+                         "sag_feedforward", "jaw_torque_fraction", "reanchor_model",
+                         "estimate_ankle_stiffness")
 
 
 # Every registered id (ladder_env.ENV_IDS); the target rung comes from the environment's task.
@@ -372,7 +387,8 @@ class ExpertPolicy:
         online = None
         if self.config.replan_online or self.config.swing_postures:
             online = OnlinePostures(self.plan.ladder, self.jaw_stop_rad, self.config.planner,
-                                    self._robot)
+                                    self._robot,
+                                    swing_joint_limit_margin=self.config.swing_joint_limit_margin)
         self.execution = PlanExecution(
             self.plan, 0, len(self.plan.stances) - 1, observation, controller=controller,
             online_postures=online if self.config.replan_online else None,

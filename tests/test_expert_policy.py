@@ -65,6 +65,8 @@ def test_every_registered_environment_has_an_expert_configuration():
         expert_config("X-v0")
     with pytest.raises(ControllerError, match="direction 'sideways'"):
         ExpertConfig(direction="sideways")
+    with pytest.raises(ControllerError, match="swing_joint_limit_margin nan"):
+        ExpertConfig(swing_joint_limit_margin=float("nan"))
 
 
 def test_expert_plans_once_per_ladder_and_needs_a_reset_first():
