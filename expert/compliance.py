@@ -29,6 +29,21 @@ MAX_TILT_CORRECTION_RAD = 0.3  # beyond this the estimate is not a compliance bu
 # stiff-ankled mount drove a servo to its torque limit; 5 mm damps 420 N m/rad bushes as well.
 ROCKING_FILTER_S = 0.05
 ROCKING_MAX_OFFSET_M = 0.005
+# Softer bushes need more: on tasks-v0's climb seed 1016 (firm, 412 N m/rad drawn) the robot
+# rocked with a growing 2.5 s period under the 5 mm bound and fell in its first hand's transfer
+# (4.6 s); at 20 mm it stood and climbed. So the bound grows as the estimated compliance
+# below ROCKING_SOFT_STIFFNESS_NM_PER_RAD, up to ROCKING_SOFT_MAX_OFFSET_M (rocking_max_offset_m).
+ROCKING_SOFT_STIFFNESS_NM_PER_RAD = 1500.0
+ROCKING_SOFT_MAX_OFFSET_M = 0.02
+
+
+def rocking_max_offset_m(ankle_stiffness_nm_per_rad: float) -> float:
+    """The rocking damping's bound [m] for ankle bushes of this stiffness [N m/rad]:
+    ROCKING_MAX_OFFSET_M at ROCKING_SOFT_STIFFNESS_NM_PER_RAD and above, growing as the
+    compliance below it, at most ROCKING_SOFT_MAX_OFFSET_M (18 mm at 412 N m/rad)."""
+    scale = ROCKING_SOFT_STIFFNESS_NM_PER_RAD / float(ankle_stiffness_nm_per_rad)
+    return float(np.clip(ROCKING_MAX_OFFSET_M * scale, ROCKING_MAX_OFFSET_M,
+                         ROCKING_SOFT_MAX_OFFSET_M))
 
 
 class ComplianceEstimator:
@@ -83,6 +98,7 @@ class ComplianceCompensation:
         self.estimator = ComplianceEstimator(robot)
         self.robot = robot
         self.com_damping_s = 0.0
+        self.rocking_max_offset_m = ROCKING_MAX_OFFSET_M  # the caller sets it per bush stiffness
         self._damping_offsets: dict[str, np.ndarray] = {}  # the part of error_offset it set
         self._rocking_velocity = np.zeros(3)  # filtered [m/s]
         self.estimate_robot = dataclasses.replace(robot, data=robot.model.createData())
@@ -100,7 +116,7 @@ class ComplianceCompensation:
         its set point moves by -``damping_s`` [s] times the CoM velocity [m/s] that the turn
         of the robot about its supports adds (the IMU's gyro less the model's chest angular
         velocity, about the supports), filtered over ROCKING_FILTER_S and bounded by
-        ROCKING_MAX_OFFSET_M. The integral term alone lags the rocking and, on the softest
+        ``rocking_max_offset_m`` (:func:`rocking_max_offset_m` of the bushes' stiffness). The integral term alone lags the rocking and, on the softest
         bushes of the reference's range (400-500 N m/rad), lets it grow until the robot falls;
         the rate term gives the gravity torque the damping the bushes lack."""
         self.com_damping_s = float(damping_s)
@@ -109,6 +125,7 @@ class ComplianceCompensation:
         """No task compensated, no damping (the tasks' error offsets are the caller's)."""
         self.integral_gains.clear()
         self.com_damping_s = 0.0
+        self.rocking_max_offset_m = ROCKING_MAX_OFFSET_M  # the caller sets it per bush stiffness
         self._damping_offsets.clear()
         self._rocking_velocity = np.zeros(3)
 
@@ -134,7 +151,7 @@ class ComplianceCompensation:
                 a = min(1.0, dt / ROCKING_FILTER_S)
                 self._rocking_velocity += a * (velocity - self._rocking_velocity)
                 damping = np.clip(-self.com_damping_s * self._rocking_velocity,
-                                  -ROCKING_MAX_OFFSET_M, ROCKING_MAX_OFFSET_M)
+                                  -self.rocking_max_offset_m, self.rocking_max_offset_m)
             self._damping_offsets[name] = damping
             task.error_offset = integral + damping
 

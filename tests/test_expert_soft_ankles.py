@@ -11,7 +11,7 @@ import pinocchio as pin
 import pytest
 
 import ladder_env  # noqa: F401
-from expert import climbing_states
+from expert import climbing_states, compliance
 from expert.policy import ExpertPolicy
 from expert.robot_model import RobotModel
 from expert.sensed_kinematics import SensedKinematics
@@ -118,3 +118,53 @@ def test_the_expert_finds_the_soft_bushes_stiffness_standing_and_reads_them_with
         assert stiffness == pytest.approx(SOFT_ANKLE_NM_PER_RAD, rel=0.15), (sole, damped)
     # Read with the nominal stiffness the bushes would be sensed at 1/12 of their turn.
     assert damped["bush_error_rad"] < 0.25 * damped["peak_bush_rad"], damped
+
+
+def test_the_rocking_damping_bound_grows_on_softer_bushes():
+    assert compliance.rocking_max_offset_m(5000.0) == compliance.ROCKING_MAX_OFFSET_M
+    assert compliance.rocking_max_offset_m(
+        compliance.ROCKING_SOFT_STIFFNESS_NM_PER_RAD) == compliance.ROCKING_MAX_OFFSET_M
+    assert compliance.rocking_max_offset_m(412.0) == pytest.approx(0.0182, abs=1e-4)
+    assert compliance.rocking_max_offset_m(100.0) == compliance.ROCKING_SOFT_MAX_OFFSET_M
+
+
+# LadderMount-v0 (firm, randomize=True) at seed 1016 draws 412 N m/rad bushes (tasks-v0's climb
+# seed 1016 starts with the same mount).
+SOFTEST_MOUNT_SEED = 1016
+
+
+def mount_reach(fixed_bound: bool) -> dict:
+    """The randomized mount's first 7 s at SOFTEST_MOUNT_SEED, the rocking damping's bound
+    fixed at ROCKING_MAX_OFFSET_M or (False) grown with the estimated compliance."""
+    saved = compliance.ROCKING_SOFT_MAX_OFFSET_M
+    if fixed_bound:
+        compliance.ROCKING_SOFT_MAX_OFFSET_M = compliance.ROCKING_MAX_OFFSET_M
+    env = gym.make("LadderMount-v0", gripper="firm", randomize=True)
+    sim = env.unwrapped
+    try:
+        obs, info = env.reset(seed=SOFTEST_MOUNT_SEED)
+        stiffness = sim.model.jnt_stiffness[sim.model.joint(ANKLE_COMPLIANCE_JOINTS[0]).id]
+        policy = ExpertPolicy(env)
+        policy.reset(obs, info)
+        failure = "none"
+        for _ in range(REACH_STEPS):
+            obs, _, terminated, truncated, info = env.step(policy.act(obs))
+            if terminated or truncated:
+                failure = info["failure"]
+                break
+        return {"failure": failure, "time_s": float(sim.data.time), "stiffness": stiffness,
+                "state": policy.state_name, "expert_failure": policy.failure}
+    finally:
+        compliance.ROCKING_SOFT_MAX_OFFSET_M = saved
+        env.close()
+
+
+def test_the_softest_bushes_rocking_is_held_by_a_bound_grown_with_their_compliance():
+    """Measured: under the fixed 5 mm bound the robot rocks with a growing 2.5 s period and
+    falls at 4.6 s, in its first hand's transfer; with the bound grown to 18 mm it stands and
+    shuts its first clamp by 7 s."""
+    grown, fixed = mount_reach(fixed_bound=False), mount_reach(fixed_bound=True)
+    assert grown["stiffness"] < 450.0, grown  # the seed's draw, near the range's low end
+    assert fixed["failure"] == "fall", fixed
+    assert grown["failure"] == "none" and grown["expert_failure"] == "", grown
+    assert grown["state"] not in ("transfer_right_hand",), grown
