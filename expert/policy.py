@@ -64,8 +64,9 @@ DESCENT_CLAMP_TURN_RAD = 0.8
 # The swing postures' weight per rad^2 of a joint inside the band at its limits. Without it
 # the step of tasks-v0's climb seed 1006 (firm) asked the right hip pitch for -2.18 rad of its
 # -2.182 limit; the QP settled against its limits and the sole stopped 40 mm short. With it
-# the climb's firm seeds 1000-1009 climbed 3 of 10 (2.1 rungs, no fall) against 1 of 10
-# (1.6 rungs, a fall), the same plans (see the README).
+# a test step spends a quarter of the time near the limits (tests/test_swing_postures.py); the
+# climb's firm seeds 1000-1019 climbed 5 of 20 with it and without (1.80 rungs against 1.65,
+# 1 grasp loss against 6; the same plans, see the README).
 SWING_JOINT_LIMIT_MARGIN = 100.0
 
 
