@@ -101,6 +101,8 @@ class AnkleStiffnessEstimator:
         for sole in ANKLE_BUSHES:
             self._publish(sole)
 
+    softest_stiffness_nm_per_rad: float  # [N m/rad] the softer ankle's estimate
+
     def stiffness_nm_per_rad(self, sole: str) -> float:
         """The estimated stiffness [N m/rad] of the bush above ``sole`` ("r_sole", "l_sole")."""
         if sole not in ANKLE_BUSHES:
@@ -178,3 +180,7 @@ class AnkleStiffnessEstimator:
 
     def _publish(self, sole: str) -> None:
         self.kinematics.set_bush_stiffness(ANKLE_BUSHES[sole], 1.0 / self._compliance(sole))
+        # Kept as it changes (a sample at most every SAMPLE_EVERY_TICKS), read every tick.
+        self.softest_stiffness_nm_per_rad = min(
+            self.kinematics.bush_stiffness_nm_per_rad(field_name)
+            for field_name in ANKLE_BUSHES.values())

@@ -42,8 +42,8 @@ def rocking_max_offset_m(ankle_stiffness_nm_per_rad: float) -> float:
     ROCKING_MAX_OFFSET_M at ROCKING_SOFT_STIFFNESS_NM_PER_RAD and above, growing as the
     compliance below it, at most ROCKING_SOFT_MAX_OFFSET_M (18 mm at 412 N m/rad)."""
     scale = ROCKING_SOFT_STIFFNESS_NM_PER_RAD / float(ankle_stiffness_nm_per_rad)
-    return float(np.clip(ROCKING_MAX_OFFSET_M * scale, ROCKING_MAX_OFFSET_M,
-                         ROCKING_SOFT_MAX_OFFSET_M))
+    # Plain floats, not np.clip: it runs every control tick.
+    return min(max(ROCKING_MAX_OFFSET_M * scale, ROCKING_MAX_OFFSET_M), ROCKING_SOFT_MAX_OFFSET_M)
 
 
 class ComplianceEstimator:
@@ -116,16 +116,16 @@ class ComplianceCompensation:
         its set point moves by -``damping_s`` [s] times the CoM velocity [m/s] that the turn
         of the robot about its supports adds (the IMU's gyro less the model's chest angular
         velocity, about the supports), filtered over ROCKING_FILTER_S and bounded by
-        ``rocking_max_offset_m`` (:func:`rocking_max_offset_m` of the bushes' stiffness). The integral term alone lags the rocking and, on the softest
-        bushes of the reference's range (400-500 N m/rad), lets it grow until the robot falls;
-        the rate term gives the gravity torque the damping the bushes lack."""
+        ``rocking_max_offset_m`` (:func:`rocking_max_offset_m` of the bushes' stiffness). The
+        integral term alone lags the rocking and, on the softest bushes of the reference's
+        range (400-500 N m/rad), lets it grow until the robot falls; the rate term gives the
+        gravity torque the damping the bushes lack."""
         self.com_damping_s = float(damping_s)
 
     def reset(self) -> None:
         """No task compensated, no damping (the tasks' error offsets are the caller's)."""
         self.integral_gains.clear()
         self.com_damping_s = 0.0
-        self.rocking_max_offset_m = ROCKING_MAX_OFFSET_M  # the caller sets it per bush stiffness
         self._damping_offsets.clear()
         self._rocking_velocity = np.zeros(3)
 

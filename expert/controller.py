@@ -24,7 +24,7 @@ from expert.constraints import (
 )
 from expert.contacts import Contact
 from expert.robot_model import RobotModel
-from expert.ankle_stiffness_estimation import ANKLE_BUSHES, AnkleStiffnessEstimator
+from expert.ankle_stiffness_estimation import AnkleStiffnessEstimator
 from expert.sensed_kinematics import SensedKinematics, waist_rotation_from_imu
 from expert.servo_sag import ServoSagFeedForward
 from expert.servo_torque_guard import ServoTorqueGuard
@@ -220,7 +220,7 @@ class Controller:
         # clamps too (a body hanging from its hands turns about them as much as about a foot).
         pivots = [c.frame for c in self.qp.contacts.values()]
         self.compensation.rocking_max_offset_m = rocking_max_offset_m(
-            min(self.ankle_stiffness.stiffness_nm_per_rad(sole) for sole in ANKLE_BUSHES))
+            self.ankle_stiffness.softest_stiffness_nm_per_rad)
         self.compensation.update(self.qp.tasks, sensed["imu_orientation"], pivots, self.dt,
                                  sensed["imu_gyro"])
         solution = self.qp.solve()

@@ -65,6 +65,7 @@ def test_a_level_sole_gives_its_bush_stiffness_and_the_kinematics_reads_the_bush
     assert kinematics.bush_stiffness_nm_per_rad("wrench_right_ankle") == estimate
     # The other ankle, never level here, keeps the nominal stiffness.
     assert estimator.stiffness_nm_per_rad("l_sole") == hrp2_spec.ANKLE_STIFFNESS_NM_PER_RAD
+    assert estimator.softest_stiffness_nm_per_rad == estimate  # the rocking bound's input
     # A new reading's bush is now read at its true deflection, 6 times the nominal reading.
     rng = np.random.default_rng(7)
     moment = np.array([12.0, -9.0])
