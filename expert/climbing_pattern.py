@@ -38,12 +38,15 @@ from models.ladder_spec import FLOOR, LANDING, LadderSpec
 
 __all__ = [
     "CLIMBING_PATTERNS",
+    "FALLBACK_PATTERNS",
     "ClimbingPattern",
+    "candidate_patterns",
     "climbing_sequence",
     "default_pattern",
     "descending_sequence",
     "grasp_rung_candidates",
     "hand_above_foot_window",
+    "highest_foot_rung",
     "resolve_pattern",
     "reverse_sequence",
     "user_sequence",
@@ -116,12 +119,43 @@ CLIMBING_PATTERNS: dict[str, ClimbingPattern] = {
     "hands_first": ClimbingPattern((("right_hand", 1), ("left_hand", 1), ("right_foot", 2),
                                     ("right_hand", 1), ("left_hand", 1), ("left_foot", 2)),
                                    hand_above_foot_m=(0.6, 1.5), name="hands_first"),
+    # one_rung with the feet following the hands closer: a foot moves up once it ends 0.65 m
+    # below the hands, not 0.85 m, so the hands rise to 3 and 4 rungs above the feet on
+    # pitches of 0.22-0.28 m instead of 4 and 5 (1.08-1.36 m). The planner's fallback
+    # (candidate_patterns): on tasks-v0's climb seeds 1001, 1004 and 1019 (pitches 0.225-0.271
+    # m, two with square rungs whose clamp fits only within 0.2 rad of face-on) one_rung's
+    # hand 5 rungs above the feet stayed 6-18 mm short of its rung after every repair.
+    "one_rung_crouched": ClimbingPattern((("right_hand", 1), ("left_hand", 1),
+                                          ("right_foot", 1), ("left_foot", 1)),
+                                         hand_above_foot_m=(0.65, 1.35),
+                                         name="one_rung_crouched"),
 }
+
+# Pattern -> the pattern the planner tries next on a ladder where it finds no plan.
+FALLBACK_PATTERNS = {"one_rung": "one_rung_crouched"}
 
 
 def default_pattern(ladder: LadderSpec) -> ClimbingPattern:
     """"one_rung" where two soles fit side by side on a rung, else "hands_first"."""
     return CLIMBING_PATTERNS["one_rung" if _feet_share_rungs(ladder) else "hands_first"]
+
+
+def candidate_patterns(ladder: LadderSpec) -> list[ClimbingPattern]:
+    """The patterns the planner tries in turn when none is asked for: the ladder's
+    :func:`default_pattern`, then its :data:`FALLBACK_PATTERNS` chain."""
+    patterns = [default_pattern(ladder)]
+    while patterns[-1].name in FALLBACK_PATTERNS:
+        patterns.append(CLIMBING_PATTERNS[FALLBACK_PATTERNS[patterns[-1].name]])
+    return patterns
+
+
+def highest_foot_rung(ladder: LadderSpec, pattern: ClimbingPattern) -> int:
+    """The highest rung (1-based; 0 for none) the feet may climb to with the top rung at
+    least ``pattern.hand_above_foot_m[0]`` above it for the hands."""
+    top = float(ladder.rung_center(ladder.n_rungs)[2])
+    reachable = [i for i in range(1, ladder.n_rungs + 1)
+                 if top - ladder.rung_center(i)[2] >= pattern.hand_above_foot_m[0]]
+    return max(reachable, default=0)
 
 
 def resolve_pattern(ladder: LadderSpec, pattern: ClimbingPattern | str | None
@@ -232,10 +266,7 @@ def climbing_sequence(ladder: LadderSpec, pattern: ClimbingPattern | str | None 
     pattern = resolve_pattern(ladder, pattern)
     if to_landing and not ladder.landing:
         raise PlanningError(f"to_landing: ladder {ladder.name!r} has no landing")
-    top = float(ladder.rung_center(ladder.n_rungs)[2])
-    reachable = [i for i in range(1, ladder.n_rungs + 1)
-                 if top - ladder.rung_center(i)[2] >= pattern.hand_above_foot_m[0]]
-    highest_foot = max(reachable, default=0)
+    highest_foot = highest_foot_rung(ladder, pattern)
     if target_rung is None:
         target_rung = ladder.n_rungs if to_landing else highest_foot
     if not 1 <= target_rung <= highest_foot and not to_landing:

@@ -43,8 +43,10 @@ import pinocchio as pin
 
 from expert.climbing_pattern import (
     ClimbingPattern,
+    candidate_patterns,
     climbing_sequence,
     grasp_rung_candidates,
+    highest_foot_rung,
     resolve_pattern,
 )
 from expert.collision_geometry import CollisionGeometry
@@ -925,6 +927,13 @@ def plan_climb(ladder: LadderSpec, *, jaw_stop_rad: float, direction: str = "up"
     """Plans climbing ``ladder`` up from the floor to ``target_rung`` (or onto the landing),
     or, with ``direction="down"``, the reverse plan: from there down to the floor.
 
+    ``pattern`` None: the patterns of :func:`~expert.climbing_pattern.candidate_patterns`
+    in turn (the ladder's default, then its fallbacks), each with a budget of its own
+    (``PlannerSettings.max_total_iterations``), until one gives a plan; the default target
+    rung is the first pattern's; a pattern whose stances are those of one tried before is
+    skipped. When none gives a plan, the first pattern's failure is raised, the others' in
+    its notes. A pattern given is the only one tried.
+
     The hands grasp, from the floor, the first rung of
     :func:`~expert.climbing_pattern.grasp_rung_candidates` on which a posture holds both
     clamps with the soles where the robot stands (:func:`_grasp_rung_from_the_floor`, counted
@@ -932,7 +941,37 @@ def plan_climb(ladder: LadderSpec, *, jaw_stop_rad: float, direction: str = "up"
     if direction not in ("up", "down"):
         raise PlanningError(f"direction {direction!r}; allowed: 'up', 'down'")
     started = time.perf_counter()
-    pattern = resolve_pattern(ladder, pattern)
+    patterns = ([resolve_pattern(ladder, pattern)] if pattern is not None
+                else candidate_patterns(ladder))
+    if target_rung is None and not to_landing:
+        target_rung = highest_foot_rung(ladder, patterns[0])
+    robot = robot or RobotModel.load()
+    failures: list[tuple[str, PlanInfeasibleError | PlanningBudgetError]] = []
+    sequences: list[list[list[Stance]]] = []  # per pattern tried, per grasp rung
+    for candidate in patterns:
+        sequence = [climbing_sequence(ladder, candidate, target_rung, to_landing, grasp_rung=g)
+                    for g in grasp_rung_candidates(ladder)]
+        if sequence in sequences:  # the same stances as a pattern tried: the same failure
+            continue
+        sequences.append(sequence)
+        try:
+            plan = _plan_climb_with(ladder, candidate, jaw_stop_rad, target_rung, to_landing,
+                                    mode, settings, robot, q_start, started)
+        except (PlanInfeasibleError, PlanningBudgetError) as error:
+            failures.append((candidate.name, error))
+            continue
+        return plan.reversed() if direction == "down" else plan
+    first = failures[0][1]
+    for name, error in failures[1:]:
+        first.add_note(f"the fallback pattern {name!r} failed too: {error}")
+    raise first
+
+
+def _plan_climb_with(ladder: LadderSpec, pattern: ClimbingPattern, jaw_stop_rad: float,
+                     target_rung: int | None, to_landing: bool, mode: str,
+                     settings: PlannerSettings | None, robot: RobotModel | None,
+                     q_start: np.ndarray | None, started: float) -> Plan:
+    """:func:`plan_climb` up with one ``pattern``, in a planning context (budget) of its own."""
     _check_request(ladder, climbing_sequence(ladder, pattern, target_rung, to_landing), mode,
                    jaw_stop_rad)
     ctx = _Context(ladder, jaw_stop_rad, settings or PlannerSettings(), robot)
@@ -940,8 +979,7 @@ def plan_climb(ladder: LadderSpec, *, jaw_stop_rad: float, direction: str = "up"
         ctx, q_start, lambda rung: climbing_sequence(ladder, pattern, target_rung, to_landing,
                                                      grasp_rung=rung))
     stances = climbing_sequence(ladder, pattern, target_rung, to_landing, grasp_rung=grasp)
-    plan = _plan_stances(ctx, stances, mode, "up", pattern, q_start, started)
-    return plan.reversed() if direction == "down" else plan
+    return _plan_stances(ctx, stances, mode, "up", pattern, q_start, started)
 
 
 def _grasp_rung_from_the_floor(ctx: _Context, q_start: np.ndarray | None,

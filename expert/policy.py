@@ -48,8 +48,10 @@ EXPERT_PLANNING_BUDGET = 5000  # SQP iterations per plan
 # the floor, a rung both clamps reach, expert.planner._grasp_rung_from_the_floor; 6: a clamp
 # on a square or flat rung turns only where the rung fits its cavity, ContactTarget.fit_turns;
 # 7: the floor is a shape the postures keep clear of, a lifted sole rests on its surface at
-# most, expert.stance_problem.clearance_pairs).
-PLAN_REVISION = 7
+# most, expert.stance_problem.clearance_pairs; 8: with no pattern asked for, the planner falls
+# back on the next of expert.climbing_pattern.candidate_patterns where the ladder's default
+# gives no plan, so a failure cached before may now have a plan).
+PLAN_REVISION = 8
 STANDING_COM_CENTERING = 1000.0  # per m^2 (the planner's default: 100)
 # per rad^2 of a held clamp's turn about its bar (the planner's default: 0, free within
 # planner.HELD_TURN_RAD). Free, the posture generator swung the mount's left clamp 1 rad and
@@ -253,18 +255,23 @@ class PlanCache:
 
 
 def _failure_to_dict(error: PlanInfeasibleError | PlanningBudgetError) -> dict[str, Any]:
+    notes = list(getattr(error, "__notes__", []))  # the fallback patterns' failures
     if isinstance(error, PlanInfeasibleError):
-        return {"type": "PlanInfeasibleError", "report": error.report.to_dict()}
-    return {"type": "PlanningBudgetError", "message": str(error)}
+        return {"type": "PlanInfeasibleError", "report": error.report.to_dict(), "notes": notes}
+    return {"type": "PlanningBudgetError", "message": str(error), "notes": notes}
 
 
 def _failure_from_dict(data: dict[str, Any]) -> PlanInfeasibleError | PlanningBudgetError:
     if data.get("type") == "PlanInfeasibleError":
-        return PlanInfeasibleError(InfeasibilityReport.from_dict(data["report"]))
-    if data.get("type") == "PlanningBudgetError":
-        return PlanningBudgetError(str(data["message"]))
-    raise PlanningError(f"a cached planning failure of type {data.get('type')!r}; known: "
-                        "'PlanInfeasibleError', 'PlanningBudgetError'")
+        error = PlanInfeasibleError(InfeasibilityReport.from_dict(data["report"]))
+    elif data.get("type") == "PlanningBudgetError":
+        error = PlanningBudgetError(str(data["message"]))
+    else:
+        raise PlanningError(f"a cached planning failure of type {data.get('type')!r}; known: "
+                            "'PlanInfeasibleError', 'PlanningBudgetError'")
+    for note in data.get("notes", []):
+        error.add_note(str(note))
+    return error
 
 
 class ExpertPolicy:

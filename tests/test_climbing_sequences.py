@@ -9,6 +9,7 @@ from expert.climbing_pattern import (
     CLIMBING_PATTERNS,
     DESCENT_HAND_ABOVE_FOOT_M,
     ClimbingPattern,
+    candidate_patterns,
     climbing_sequence,
     default_pattern,
     descending_sequence,
@@ -108,6 +109,33 @@ def test_the_window_holds_a_hand_and_a_foot_step():
         (0.6, 1.5))
     # With (0.85, 1.35) m as given, the 0.28 m ladder's sequence stalled after the mount (the
     # hands 4 rungs up); test_automatic_sequence_climbs_one_change_at_a_time climbs it.
+
+
+def _largest_hand_above_foot_m(ladder, stances) -> float:
+    """The largest height [m] of a hand's rung above a foot's, once both feet are on rungs."""
+    gaps = [ladder.pitch * (level(stance, hand) - level(stance, foot))
+            for stance in stances for hand in HANDS for foot in FEET
+            if stance.surface(hand) and stance.surface(foot)
+            and all(level(stance, f) > 0 for f in FEET if stance.surface(f))]
+    return max(gaps)
+
+
+def test_the_crouched_fallback_keeps_the_hands_a_rung_nearer_the_feet():
+    assert [p.name for p in candidate_patterns(LADDERS["iso14122"])] == [
+        "one_rung", "one_rung_crouched"]
+    assert [p.name for p in candidate_patterns(LADDERS["narrow"])] == ["hands_first"]
+    # At 0.225 m (tasks-v0 climb seed 1004's pitch) one_rung's hands go 5 rungs above the
+    # feet, 1.125 m; the crouched pattern's 4, 0.90 m. Both climb to the same rung.
+    ladder = LADDERS["iso14122_low"]
+    default = climbing_sequence(ladder, "one_rung", target_rung=4)
+    crouched = climbing_sequence(ladder, "one_rung_crouched", target_rung=4)
+    assert _largest_hand_above_foot_m(ladder, default) == pytest.approx(5 * ladder.pitch)
+    assert _largest_hand_above_foot_m(ladder, crouched) == pytest.approx(4 * ladder.pitch)
+    assert min(level(crouched[-1], f) for f in FEET) == 4
+    # At 0.30 m both give 4 rungs: 3 rungs, 0.90 m, are above both patterns' least.
+    ladder = LADDERS["iso14122_high"]
+    assert _largest_hand_above_foot_m(ladder, climbing_sequence(
+        ladder, "one_rung_crouched", target_rung=4)) == pytest.approx(4 * ladder.pitch)
 
 
 def test_narrow_ladder_gets_staggered_feet():

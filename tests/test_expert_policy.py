@@ -145,10 +145,13 @@ def test_a_cached_infeasibility_report_comes_back_whole(tmp_path):
     report = InfeasibilityReport(3, Stance.of(right_foot="rung_1", left_hand="rung_5"),
                                  "add left_hand on rung_5", "contact:left_hand", 0.006,
                                  "not_converged")
-    PlanCache(tmp_path).put_failure("k", PlanInfeasibleError(report))
+    error = PlanInfeasibleError(report)
+    error.add_note("the fallback pattern 'one_rung_crouched' failed too: ...")
+    PlanCache(tmp_path).put_failure("k", error)
     with pytest.raises(PlanInfeasibleError) as caught:
         PlanCache(tmp_path).get("k")
     assert caught.value.report == report and str(caught.value) == str(report)
+    assert caught.value.__notes__ == error.__notes__  # the fallbacks' failures come back too
     (tmp_path / "j.failure.json").write_text('{"type": "MemoryError"}')
     with pytest.raises(PlanningError, match="'MemoryError'; known: 'PlanInfeasibleError'"):
         PlanCache(tmp_path).get("j")

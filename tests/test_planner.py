@@ -10,7 +10,13 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from expert.climbing_pattern import climbing_sequence, grasp_rung_candidates, user_sequence
+import expert.planner
+from expert.climbing_pattern import (
+    climbing_sequence,
+    grasp_rung_candidates,
+    highest_foot_rung,
+    user_sequence,
+)
 from expert.plan import Plan
 from expert.plan_checker import check_plan
 from expert.plan_process import plan_climb_in_fresh_process
@@ -655,3 +661,71 @@ def test_a_standing_clamp_force_weight_leaves_the_standing_robot_on_its_feet(rob
         assert weighted > 0.7 * free
     with pytest.raises(PlanningError, match="standing_clamp_force -1.0 must be >= 0"):
         PlannerSettings(standing_clamp_force=-1.0)
+
+
+def test_without_a_pattern_the_planner_falls_back_on_the_next_candidate(monkeypatch):
+    """plan_climb with no pattern tries the ladder's candidate patterns in turn, each from
+    scratch, to the first one's target rung; one that fails hands over to the next; when all
+    fail, the first one's failure is raised with the others' in its notes. A pattern asked
+    for is the only one tried; one with the stances of a pattern tried is skipped."""
+    tried = []
+    outcomes = {}
+
+    def plan_with(ladder, pattern, jaw_stop_rad, target_rung, to_landing, *args):
+        tried.append((pattern.name, target_rung))
+        outcome = outcomes[pattern.name]
+        if isinstance(outcome, Exception):
+            raise outcome
+        return outcome
+
+    monkeypatch.setattr(expert.planner, "_plan_climb_with", plan_with)
+    plan = object()
+    outcomes.update(one_rung=PlanningBudgetError("one_rung ran out"), one_rung_crouched=plan)
+    assert plan_climb(ISO, jaw_stop_rad=JAW_STOP) is plan
+    default_target = highest_foot_rung(ISO, expert.planner.resolve_pattern(ISO, "one_rung"))
+    assert tried == [("one_rung", default_target), ("one_rung_crouched", default_target)]
+
+    tried.clear()
+    report_error = PlanInfeasibleError(expert.planner.InfeasibilityReport(
+        12, Stance.of(right_foot="rung_1"), "add right_hand on rung_6", "contact:right_hand",
+        0.018, "not_converged"))
+    outcomes.update(one_rung=report_error, one_rung_crouched=PlanningBudgetError("crouched"))
+    with pytest.raises(PlanInfeasibleError) as caught:
+        plan_climb(ISO, jaw_stop_rad=JAW_STOP, target_rung=3)
+    assert caught.value is report_error and tried == [("one_rung", 3), ("one_rung_crouched", 3)]
+    assert caught.value.__notes__ == [
+        "the fallback pattern 'one_rung_crouched' failed too: crouched"]
+
+    tried.clear()
+    with pytest.raises(PlanningBudgetError, match="crouched"):
+        plan_climb(ISO, jaw_stop_rad=JAW_STOP, target_rung=3, pattern="one_rung_crouched")
+    assert tried == [("one_rung_crouched", 3)]
+    # At a pitch of 0.294 m (tasks-v0 climb seed 1017's) both patterns give the same stances:
+    # the fallback would fail the same way, and is not tried.
+    tried.clear()
+    steep_pitch = ISO.replace(pitch=0.294, first_rung_height=0.294)
+    outcomes["one_rung"] = PlanInfeasibleError(report_error.report)
+    with pytest.raises(PlanInfeasibleError) as caught:
+        plan_climb(steep_pitch, jaw_stop_rad=JAW_STOP, target_rung=3)
+    assert tried == [("one_rung", 3)] and not hasattr(caught.value, "__notes__")
+
+
+def test_the_crouched_fallback_plans_a_climb_the_default_pattern_does_not(robot):
+    """On the ladder leaning back 13 degrees (tasks-v0's seed 1004, rounded) one_rung's right
+    hand, 5 rungs (1.13 m) above the feet, stays short of rung 6 after every repair: the
+    expert's planner spends its 5000-iteration budget there (7 minutes, measured; too long
+    for a test). With the hands at most 4 rungs above the feet the climb to rung 2 is
+    planned, and it passes the checker."""
+    plan = plan_climb(LEANING_ROUND, jaw_stop_rad=JAW_STOP, target_rung=2,
+                      pattern="one_rung_crouched",
+                      settings=expert_config("LadderClimb-v0").planner,
+                      q_start=robot.half_sitting(), robot=robot)
+    assert plan.pattern["name"] == "one_rung_crouched"
+    stances = [planned.stance for planned in plan.stances]
+    assert min(rung_index(stances[-1].surface(foot)) for foot in ("right_foot", "left_foot")) == 2
+    gaps = [rung_index(s.surface(hand)) - rung_index(s.surface(foot))
+            for s in stances for hand in ("right_hand", "left_hand")
+            for foot in ("right_foot", "left_foot")
+            if s.surface(hand) and s.surface(foot) not in (None, "floor")]
+    assert max(gaps) == 4
+    assert check_plan(plan, robot).passed
