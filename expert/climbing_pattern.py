@@ -119,18 +119,17 @@ CLIMBING_PATTERNS: dict[str, ClimbingPattern] = {
     "hands_first": ClimbingPattern((("right_hand", 1), ("left_hand", 1), ("right_foot", 2),
                                     ("right_hand", 1), ("left_hand", 1), ("left_foot", 2)),
                                    hand_above_foot_m=(0.6, 1.5), name="hands_first"),
-    # one_rung with the feet following the hands closer: a foot moves up once it ends 0.65 m
-    # below the hands, not 0.85 m, so the hands rise to 3 and 4 rungs above the feet on
-    # pitches of 0.22-0.28 m instead of 4 and 5 (up to 1.36 m). The planner's fallback
-    # (candidate_patterns): on tasks-v0's climb seeds 1004 and 1019 (pitches 0.225 and 0.241
-    # m; 1019's square rungs fit the clamp only within 0.2 rad of face-on) one_rung's right
-    # hand, 5 rungs above the feet, stayed 6-18 mm short of rung 6 after every repair; with
-    # this pattern both plan (44 s, 78 s). Seed 1001's (0.40 m wide) still runs out of budget.
-    "one_rung_crouched": ClimbingPattern((("right_hand", 1), ("left_hand", 1),
-                                          ("right_foot", 1), ("left_foot", 1)),
-                                         hand_above_foot_m=(0.65, 1.35),
-                                         name="one_rung_crouched"),
 }
+
+# one_rung with the feet following the hands closer: a foot moves up once it ends 0.65 m
+# below the hands, not 0.85 m, so the hands rise to 3 and 4 rungs above the feet on
+# pitches of 0.22-0.28 m instead of 4 and 5 (up to 1.36 m). The planner's fallback
+# (candidate_patterns): on tasks-v0's climb seeds 1004 and 1019 (pitches 0.225 and 0.241
+# m; 1019's square rungs fit the clamp only within 0.2 rad of face-on) one_rung's right
+# hand, 5 rungs above the feet, stayed 6-18 mm short of rung 6 after every repair; with
+# this pattern both plan (44 s, 78 s). Seed 1001's (0.40 m wide) still runs out of budget.
+CLIMBING_PATTERNS["one_rung_crouched"] = replace(
+    CLIMBING_PATTERNS["one_rung"], hand_above_foot_m=(0.65, 1.35), name="one_rung_crouched")
 
 # Pattern -> the pattern the planner tries next on a ladder where it finds no plan.
 FALLBACK_PATTERNS = {"one_rung": "one_rung_crouched"}

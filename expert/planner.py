@@ -969,7 +969,7 @@ def plan_climb(ladder: LadderSpec, *, jaw_stop_rad: float, direction: str = "up"
 
 def _plan_climb_with(ladder: LadderSpec, pattern: ClimbingPattern, jaw_stop_rad: float,
                      target_rung: int | None, to_landing: bool, mode: str,
-                     settings: PlannerSettings | None, robot: RobotModel | None,
+                     settings: PlannerSettings | None, robot: RobotModel,
                      q_start: np.ndarray | None, started: float) -> Plan:
     """:func:`plan_climb` up with one ``pattern``, in a planning context (budget) of its own."""
     _check_request(ladder, climbing_sequence(ladder, pattern, target_rung, to_landing), mode,
