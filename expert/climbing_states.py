@@ -27,6 +27,7 @@ import numpy as np
 import pinocchio as pin
 
 from expert.clamp_load_control import ClampLoadControl
+from expert.clamp_localization import cavity_offset_world
 from expert.constraints import CollisionConstraint
 from expert.controller import Controller
 from expert.fsm import DONE, State
@@ -82,6 +83,11 @@ FEET_FEEDBACK_GAIN = 1e-4  # [m/(N s)]: 100 N off the plan moves the CoM 1 cm/s
 FEET_FEEDBACK_MAX_M = 0.05
 FORCE_CONTROL_MARGIN_M = 0.01  # past the bar's free travel: the real clamp lags the model's
 SOLE_FRAMES = {"right_foot": "r_sole", "left_foot": "l_sole"}
+HAND_FRAMES = {"right_hand": "r_gripper", "left_hand": "l_gripper"}
+# A held clamp's sensed cavity farther than this [m] from its rung (held_clamps_offset) is not
+# a fix of where the robot is: the sensed kinematics keeps its anchors' placement. Seed 1008's
+# soles slid 10 cm (clamp_localization).
+MAX_CLAMP_OFFSET_M = 0.25
 # A held sole's load control on the ladder (expert.sole_load_control): 100 N off its target
 # (its planned share of the soles' weight) moves the model's sole 1 cm/s along its normal, at
 # most 2 cm.
@@ -164,6 +170,10 @@ class ClimbContext:
     # Before each contact is made, the model turned onto the sensed attitude about its held
     # soles (reanchor_model).
     reanchor: bool = True
+    # The sensed kinematics moved so that the clamps held on rungs hold them in their cavities
+    # (held_clamps_offset), and that offset [m, world] at the last tick.
+    localize_from_clamps: bool = True
+    clamp_offset_m: np.ndarray = field(default_factory=lambda: np.zeros(3))
     exempt: list[LimbContact] = field(default_factory=list)  # limbs touching outside the QP
     # Limbs being unloaded where they hold: their contact geoms exempt against every ladder
     # shape (:class:`Unload`).
@@ -302,8 +312,28 @@ class ClimbContext:
                        self.robot.data.oMf[self.robot.frame_id(f)].translation
                        for f in frames}
             kinematics.update(sensed, anchors)
+            if self.localize_from_clamps:
+                self.clamp_offset_m = self.held_clamps_offset(kinematics)
+                kinematics.translate(self.clamp_offset_m)
             self._sensed_at_s = self.time_s
         return kinematics
+
+    def held_clamps_offset(self, kinematics) -> np.ndarray:
+        """(3,) [m, world] the mean :func:`expert.clamp_localization.cavity_offset_world` of
+        the clamps the QP holds on rungs, as ``kinematics`` places them: how far the chain
+        placed at its anchors must move for their rungs to be in their cavities. Zero with
+        none, or beyond MAX_CLAMP_OFFSET_M (no clamp is that far from its bar: not a fix)."""
+        offsets = []
+        for hand, frame in HAND_FRAMES.items():
+            rung = rung_index(self.surfaces.get(hand, "")) if hand in self.controller.qp.contacts \
+                else None
+            if rung is not None:
+                offsets.append(cavity_offset_world(self.plan.ladder, self.plan.jaw_stop_rad, rung,
+                                                   kinematics.frame_placement(frame)))
+        if not offsets:
+            return np.zeros(3)
+        offset = np.mean(offsets, axis=0)
+        return offset if np.linalg.norm(offset) <= MAX_CLAMP_OFFSET_M else np.zeros(3)
 
     def sensed_frame_position(self, frame: str, sensed: dict) -> np.ndarray:
         """(3,) [m] where the real robot's ``frame`` is, world axes (:meth:`sensed_kinematics`)."""

@@ -51,6 +51,8 @@ class PlanExecution:
             body goes straight to the plan's posture while the sole is carried).
         reanchor_model: before each contact is made, turn the controller's model about its
             held soles onto the robot's sensed attitude (:mod:`expert.model_reanchoring`).
+        localize_from_clamps: the sensed kinematics moved so that the clamps held on rungs
+            hold their bars in their cavities (:mod:`expert.clamp_localization`).
         estimate_ankle_stiffness: estimate the ankle bushes' stiffness from the soles held on
             level ground, for the sensed kinematics (:mod:`expert.ankle_stiffness_estimation`;
             False: the nominal stiffness throughout).
@@ -60,7 +62,8 @@ class PlanExecution:
                  controller: Controller | None = None, grasp_retries: int = 2,
                  online_postures: OnlinePostures | None = None,
                  swing_postures: OnlinePostures | None = None,
-                 reanchor_model: bool = True, estimate_ankle_stiffness: bool = True) -> None:
+                 reanchor_model: bool = True, localize_from_clamps: bool = True,
+                 estimate_ankle_stiffness: bool = True) -> None:
         if not 0 <= start < stop < len(plan.stances):
             raise ControllerError(f"plan execution from stance {start} to {stop}: the plan "
                                   f"has stances 0 to {len(plan.stances) - 1}, start < stop")
@@ -69,6 +72,7 @@ class PlanExecution:
         self.context.online_postures = online_postures
         self.context.swing_postures = swing_postures
         self.context.reanchor = reanchor_model
+        self.context.localize_from_clamps = localize_from_clamps
         self.estimate_ankle_stiffness = estimate_ankle_stiffness
         self.queue: deque[State] = deque(state for index in range(start + 1, stop + 1)
                                          for state in change_states(plan, index))

@@ -125,6 +125,9 @@ class ExpertConfig:
             its held soles onto the robot's sensed attitude (:mod:`expert.model_reanchoring`);
             False: the model keeps the attitude it integrated (the default climb then stopped
             at its first step to rung 2, the model's waist 0.10 rad off the real one).
+        localize_from_clamps: the sensed kinematics (where the limbs' targets are taken from)
+            is moved so that the clamps held on rungs hold their known bars in their cavities
+            (:mod:`expert.clamp_localization`); False: it is placed at the held soles alone.
         estimate_ankle_stiffness: the ankle bushes' stiffness is estimated from the soles on
             level ground and read by the sensed kinematics
             (:mod:`expert.ankle_stiffness_estimation`); False: the nominal 5000 N m/rad.
@@ -141,6 +144,7 @@ class ExpertConfig:
     sag_feedforward: bool = False
     jaw_torque_fraction: float | None = None
     reanchor_model: bool = True
+    localize_from_clamps: bool = True
     estimate_ankle_stiffness: bool = True
 
     def __post_init__(self) -> None:
@@ -159,7 +163,7 @@ class ExpertConfig:
 # (PlanCache.key), so that one plan serves every way of running it.
 EXECUTION_ONLY_FIELDS = ("replan_online", "swing_postures", "swing_joint_limit_margin",
                          "sag_feedforward", "jaw_torque_fraction", "reanchor_model",
-                         "estimate_ankle_stiffness")
+                         "localize_from_clamps", "estimate_ankle_stiffness")
 
 
 # Every registered id (ladder_env.ENV_IDS); the target rung comes from the environment's task.
@@ -402,6 +406,7 @@ class ExpertPolicy:
             online_postures=online if self.config.replan_online else None,
             swing_postures=online if self.config.swing_postures else None,
             reanchor_model=self.config.reanchor_model,
+            localize_from_clamps=self.config.localize_from_clamps,
             estimate_ankle_stiffness=self.config.estimate_ankle_stiffness)
 
     def act(self, observation: np.ndarray) -> np.ndarray:

@@ -176,3 +176,14 @@ class SensedKinematics:
     def frame_position(self, name: str) -> np.ndarray:
         """(3,) [m] world position of frame ``name`` at the last update()."""
         return self.base_world.act(self.data.oMf[self.frame_id(name)].translation)
+
+    def frame_placement(self, name: str) -> pin.SE3:
+        """The world placement of frame ``name`` at the last update()."""
+        return self.base_world * self.data.oMf[self.frame_id(name)]
+
+    def translate(self, offset_world: np.ndarray) -> None:
+        """Moves the whole sensed chain by ``offset_world`` (3,) [m] (a better fix of where it
+        is than its anchors', :mod:`expert.clamp_localization`), until the next update()."""
+        self.base_world = pin.SE3(self.base_world.rotation,
+                                  self.base_world.translation + np.asarray(offset_world))
+        self.q[:3] = self.base_world.translation
