@@ -88,6 +88,7 @@ HAND_FRAMES = {"right_hand": "r_gripper", "left_hand": "l_gripper"}
 # a fix of where the robot is: the sensed kinematics keeps its anchors' placement. Seed 1008's
 # soles slid 10 cm (clamp_localization).
 MAX_CLAMP_OFFSET_M = 0.25
+CLAMP_OFFSET_FILTER_S = 0.2
 # A held sole's load control on the ladder (expert.sole_load_control): 100 N off its target
 # (its planned share of the soles' weight) moves the model's sole 1 cm/s along its normal, at
 # most 2 cm.
@@ -171,7 +172,7 @@ class ClimbContext:
     # soles (reanchor_model).
     reanchor: bool = True
     # The sensed kinematics moved so that the clamps held on rungs hold them in their cavities
-    # (held_clamps_offset), and that offset [m, world] at the last tick.
+    # (held_clamps_offset, filtered over CLAMP_OFFSET_FILTER_S): that offset [m, world].
     localize_from_clamps: bool = True
     clamp_offset_m: np.ndarray = field(default_factory=lambda: np.zeros(3))
     exempt: list[LimbContact] = field(default_factory=list)  # limbs touching outside the QP
@@ -313,7 +314,12 @@ class ClimbContext:
                        for f in frames}
             kinematics.update(sensed, anchors)
             if self.localize_from_clamps:
-                self.clamp_offset_m = self.held_clamps_offset(kinematics)
+                # Filtered: the clamps' sensed placement jitters by 1-2 cm from tick to tick
+                # (their wrist bushes read from the wrist sensors), the soles' slides take 1 s.
+                share = 1.0 if self._sensed_at_s < 0 else min(
+                    (self.time_s - self._sensed_at_s) / CLAMP_OFFSET_FILTER_S, 1.0)
+                self.clamp_offset_m = self.clamp_offset_m + share * (
+                    self.held_clamps_offset(kinematics) - self.clamp_offset_m)
                 kinematics.translate(self.clamp_offset_m)
             self._sensed_at_s = self.time_s
         return kinematics
