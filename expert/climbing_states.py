@@ -41,12 +41,13 @@ from expert.stance_contacts import qp_contact
 from expert.stance_problem import (
     SOLE_EDGE_MARGIN_M,
     SOLE_MIN_Y_M,
+    clamp_fit_turns,
     clearance_pairs,
     contact_geoms,
 )
 from expert.stances import LIMB_JOINT_PREFIX, LimbContact, Stance, rung_index
 from expert.tasks import ComTask, FrameOrientationTask, FramePositionTask, PostureTask
-from expert.wrist_torque_control import WristTorqueControl
+from expert.wrist_torque_control import WristTorqueControl, fit_turn_window
 from models.errors import ControllerError
 from models.hrp2 import spec as hrp2_spec
 from models.hrp2.gripper import CAVITY_HALF_WIDTH, bar_free_travel_m
@@ -519,8 +520,13 @@ class ClimbContext:
                            lambda hand, control: contacts.get(hand) is control.contact)
         for hand, side in HANDS.items():
             if hand in contacts and hand not in self.wrist_torques:
-                self._start_control(self.wrist_torques, hand,
-                                    WristTorqueControl(self.controller, hand, side))
+                window = None
+                if rung_index(self.surfaces.get(hand, "")) is not None:
+                    window = fit_turn_window(
+                        clamp_fit_turns(self.plan.ladder, self.plan.jaw_stop_rad),
+                        self.frame_placement(HAND_FRAMES[hand]).rotation)
+                self._start_control(self.wrist_torques, hand, WristTorqueControl(
+                    self.controller, hand, side, turn_window_rad=window))
 
     def clamp_load_target(self, hand: str) -> np.ndarray | None:
         """(3,) [N, world] the force held ``hand``'s clamp should carry now."""

@@ -27,6 +27,7 @@ import numpy as np
 import pinocchio as pin
 
 from expert.contacts import held_contact, turning_about_bar
+from models.stance_geometry import HAND_ON_RUNG_ROTATION
 from expert.tasks import FrameOrientationTask
 from models.errors import ControllerError
 
@@ -44,6 +45,9 @@ class WristTorqueControl:
         hand: "right" or "left" (which wrist and sensor).
         rate_per_s: how fast the torque is brought to zero [1/s].
         max_turn_rad: the farthest the model's clamp turns from where it was at the start.
+        turn_window_rad: (low, high) [rad] the clamp's turn from its start, planned and
+            controlled together, stays within: where its square or flat bar fits the shut
+            cavity (:func:`fit_turn_window`); None: only ``max_turn_rad``.
         min_lever_nm: the smallest |d . F| [N m] the update divides by: a bar that barely
             loads the clamp does not turn it fast.
         weight, stiffness: of the orientation task.
@@ -51,7 +55,8 @@ class WristTorqueControl:
 
     def __init__(self, controller, contact_name: str, hand: str, rate_per_s: float = 2.0,
                  max_turn_rad: float = 0.35, min_lever_nm: float = 5.0,
-                 weight: float = 100.0, stiffness: float = 100.0) -> None:
+                 weight: float = 100.0, stiffness: float = 100.0,
+                 turn_window_rad: tuple[float, float] | None = None) -> None:
         if hand not in WRIST_PITCH_JOINT:
             raise ControllerError(f"hand must be 'right' or 'left', got {hand!r}")
         contact = held_contact(controller, contact_name, "clamp_on_bar", "clamp")
@@ -62,6 +67,7 @@ class WristTorqueControl:
         self.controller, self.contact = controller, contact
         self.field = f"wrench_{hand}_wrist"
         self.rate, self.max_turn, self.min_lever = rate_per_s, max_turn_rad, min_lever_nm
+        self.turn_window = turn_window_rad
         robot = controller.robot
         model, data = robot.model, robot.data
         joint = model.getJointId(WRIST_PITCH_JOINT[hand])
@@ -96,7 +102,11 @@ class WristTorqueControl:
         along = np.copysign(max(abs(along), self.min_lever), along)
         turn = self.turn_rad + self.turn_sign * self.rate * self.torque_nm / along \
             * self.controller.dt
-        self.turn_rad = float(np.clip(turn, -self.max_turn, self.max_turn))
+        turn = min(max(turn, -self.max_turn), self.max_turn)
+        if self.turn_window is not None:
+            low, high = self.turn_window
+            turn = min(max(turn, low - self.planned_turn_rad), high - self.planned_turn_rad)
+        self.turn_rad = float(turn)
         self.task.set_target(self.start @ pin.exp3(
             np.array([0.0, self.planned_turn_rad + self.turn_rad, 0.0])))
 
@@ -110,3 +120,25 @@ class WristTorqueControl:
         where the model's clamp is."""
         self.controller.remove_task(self.task_name)
         self.contact.free_twists = np.zeros((0, 6))
+
+
+def fit_turn_window(fit_turns: tuple[tuple[float, float], ...] | None,
+                    clamp_rotation_world: np.ndarray) -> tuple[float, float] | None:
+    """(low, high) [rad] the turns about its bar, from a clamp's rotation
+    ``clamp_rotation_world`` (3, 3) on a rung, at which the rung fits its shut cavity: of
+    ``fit_turns`` (turns from mouth-level, :func:`models.hrp2.gripper.box_bar_fit_turns`),
+    the interval holding the clamp's turn, else the nearest. None where every turn fits.
+
+    The turn a wrist torque control asks of a clamp on a square bar beyond that window is not
+    made: the bar's corners push the jaw open instead (tasks-v0 seed 1008, firm, a 34.7 mm
+    square rung that fits within 0.1 rad of face-on: the left control turned the model's
+    clamp to its 0.35 rad bound, 0.4 rad from face-on, and the real jaw opened to 0.14 rad, a
+    grasp lost)."""
+    if fit_turns is None:
+        return None
+    if not fit_turns:
+        return (0.0, 0.0)  # no turn fits: hold the clamp as it is
+    from_mouth_level = HAND_ON_RUNG_ROTATION.T @ np.asarray(clamp_rotation_world)
+    turn = float(pin.log3(from_mouth_level)[BAR_AXIS_LOCAL])
+    low, high = min(fit_turns, key=lambda w: max(w[0] - turn, turn - w[1], 0.0))
+    return low - turn, high - turn

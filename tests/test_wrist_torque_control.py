@@ -9,6 +9,7 @@ reads from the wrist's force sensor is the one MuJoCo's servo exerts (opposite s
 """
 
 import numpy as np
+import pinocchio as pin
 import pytest
 from planned_stance import start_in_stance
 
@@ -16,12 +17,16 @@ import ladder_env  # noqa: F401
 from expert.climbing_states import HANDS
 from expert.controller import Controller
 from expert.planner import plan_climb
-from expert.wrist_torque_control import WRIST_PITCH_JOINT, WristTorqueControl
+from expert.wrist_torque_control import WRIST_PITCH_JOINT, WristTorqueControl, fit_turn_window
 from models.errors import ControllerError
 from models.hrp2 import GRIPPER_PRESETS
+from models.hrp2.gripper import box_bar_fit_turns
 from models.ladder_spec import ladder_preset
+from models.stance_geometry import HAND_ON_RUNG_ROTATION
 
 RUN_S = 3.0
+# A turn window as a square bar's (a 34.7 mm one fits the firm clamp within 0.1 rad of face-on).
+WINDOW_RAD = (-0.05, 0.05)
 SITES = {"right_foot": "r_sole", "left_foot": "l_sole", "right_hand": "r_gripper",
          "left_hand": "l_gripper"}
 
@@ -42,12 +47,14 @@ def one_hand_index(plan) -> int:
     raise AssertionError("the plan has no stance on rung 1 with one clamp held")
 
 
-def hang(plan, rate_per_s: float) -> dict:
+def hang(plan, rate_per_s: float, turn_window_rad: tuple[float, float] | None = None) -> dict:
     index = one_hand_index(plan)
     env, obs, controller, context = start_in_stance("LadderClimb-v0", plan, index)
     sim = env.unwrapped
     (hand, control), = context.wrist_torques.items()
+    assert control.turn_window is None  # a round rung fits the cavity at any turn
     control.rate = rate_per_s
+    control.turn_window = turn_window_rad
     servo = sim.model.actuator(WRIST_PITCH_JOINT[HANDS[hand]]).id
     site = {limb: sim.model.site(name).id for limb, name in SITES.items()}
     start = {limb: sim.data.site_xpos[i].copy() for limb, i in site.items()}
@@ -74,7 +81,8 @@ def hang(plan, rate_per_s: float) -> dict:
 
 @pytest.fixture(scope="module")
 def runs(plan):
-    return {"on": hang(plan, rate_per_s=2.0), "off": hang(plan, rate_per_s=0.0)}
+    return {"on": hang(plan, rate_per_s=2.0), "off": hang(plan, rate_per_s=0.0),
+            "windowed": hang(plan, rate_per_s=2.0, turn_window_rad=WINDOW_RAD)}
 
 
 def test_the_wrist_torque_read_from_the_sensor_is_the_servos(runs):
@@ -94,6 +102,29 @@ def test_the_clamp_turns_on_its_bar_without_sliding(runs):
     for run in runs.values():
         assert run["grasping"].startswith("rung_"), run
         assert max(run["motion_m"].values()) < 0.01, run["motion_m"]
+
+
+def test_the_turn_stays_where_the_bar_fits_the_cavity(runs):
+    assert abs(runs["on"]["turn_rad"]) > WINDOW_RAD[1]  # unbounded, it turns farther
+    windowed = runs["windowed"]
+    assert WINDOW_RAD[0] - 1e-12 <= windowed["turn_rad"] <= WINDOW_RAD[1] + 1e-12
+    assert windowed["servo_torque_nm"] > runs["on"]["servo_torque_nm"]  # less unloaded
+    assert windowed["grasping"].startswith("rung_")
+
+
+def test_the_turn_window_of_a_square_bar():
+    fit = box_bar_fit_turns(GRIPPER_PRESETS["firm"].jaw_stop_rad, 0.0347, 0.0347)
+    face_on_window = next(w for w in fit if w[0] < 0.0 < w[1])  # and a quarter turn apart
+    assert face_on_window[1] < 0.12  # within 0.1 rad of face-on
+    face_on = HAND_ON_RUNG_ROTATION
+    turned = face_on @ pin.exp3(np.array([0.0, 0.05, 0.0]))  # 0.05 rad about the bar
+    low, high = fit_turn_window(fit, turned)
+    assert (low, high) == pytest.approx((face_on_window[0] - 0.05, face_on_window[1] - 0.05))
+    # Turned past it (0.4 rad, as seed 1008's model clamp), the nearest window: turn back.
+    low, high = fit_turn_window(fit, face_on @ pin.exp3(np.array([0.0, 0.4, 0.0])))
+    assert high < 0.0
+    assert fit_turn_window(None, face_on) is None  # a round bar fits at any turn
+    assert fit_turn_window((), face_on) == (0.0, 0.0)
 
 
 def test_a_wrist_torque_control_needs_a_clamp_contact():
