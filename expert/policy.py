@@ -174,9 +174,11 @@ EXPERT_CONFIGS: dict[str, ExpertConfig] = {
     # in a body from which the left hand's unload timed out 238 N off at 27.1 s (firm, seed 0;
     # without them the first rung down is made by 48.2 s).
     # Re-anchored at each contact, the descent's left foot did not make its contact on
-    # rung 4 (firm, seed 0: tests/test_expert_descent.py), which it makes without.
+    # rung 4 (firm, seed 0: tests/test_expert_descent.py), which it makes without. Placed
+    # from its clamps (offsets under 9 mm there), its left hand's unload from rung 9 timed out
+    # 236 N off at 27.7 s, after the right hand's grasp of rung 8; without, it goes on.
     "LadderDescend-v0": ExpertConfig(direction="down", swing_postures=False,
-                                     reanchor_model=False),
+                                     reanchor_model=False, localize_from_clamps=False),
     "LadderToScaffold-v0": ExpertConfig(to_landing=True),
     "InclinedLadderClimb-v0": ExpertConfig(to_landing=True),
 }
