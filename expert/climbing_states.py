@@ -90,6 +90,11 @@ HAND_FRAMES = {"right_hand": "r_gripper", "left_hand": "l_gripper"}
 # soles slid 10 cm (clamp_localization).
 MAX_CLAMP_OFFSET_M = 0.25
 CLAMP_OFFSET_FILTER_S = 0.2
+# Within this much [m] beyond its cavity's room a clamp is not heard: the sensed chain's own
+# error (10-20 mm at the clamps on seed 1000) jitters the clamp across the room's edge, and the
+# offsets, all outwards, had added up to a 20 mm error that a flat rung's room (63 mm across,
+# the clamp turned) then kept; 1008's soles slid 70-140 mm.
+CLAMP_OFFSET_DEADBAND_M = 0.015
 # A held sole's load control on the ladder (expert.sole_load_control): 100 N off its target
 # (its planned share of the soles' weight) moves the model's sole 1 cm/s along its normal, at
 # most 2 cm.
@@ -328,15 +333,18 @@ class ClimbContext:
     def held_clamps_offset(self, kinematics) -> np.ndarray:
         """(3,) [m, world] the mean :func:`expert.clamp_localization.cavity_offset_world` of
         the clamps the QP holds on rungs, as ``kinematics`` places them: how far the chain
-        placed at its anchors must move for their rungs to be in their cavities. Zero with
-        none, or beyond MAX_CLAMP_OFFSET_M (no clamp is that far from its bar: not a fix)."""
+        placed at its anchors must move for their rungs to be in their cavities, each less
+        CLAMP_OFFSET_DEADBAND_M. Zero with none, or beyond MAX_CLAMP_OFFSET_M (no clamp is that
+        far from its bar: not a fix)."""
         offsets = []
         for hand, frame in HAND_FRAMES.items():
             rung = rung_index(self.surfaces.get(hand, "")) if hand in self.controller.qp.contacts \
                 else None
             if rung is not None:
-                offsets.append(cavity_offset_world(self.plan.ladder, self.plan.jaw_stop_rad, rung,
-                                                   kinematics.frame_placement(frame)))
+                offset = cavity_offset_world(self.plan.ladder, self.plan.jaw_stop_rad, rung,
+                                             kinematics.frame_placement(frame))
+                size = np.linalg.norm(offset)  # less the deadband, towards zero
+                offsets.append(offset * max(0.0, 1.0 - CLAMP_OFFSET_DEADBAND_M / max(size, 1e-9)))
         if not offsets:
             return np.zeros(3)
         offset = np.mean(offsets, axis=0)

@@ -115,10 +115,11 @@ def test_the_clamps_place_the_sensed_soles_the_anchors_lost(plan):
     unseen, _ = sensed_sole_errors_m(plan, localize=False, slide_m=SLIDE_M)
     assert unseen > 0.07
     found, offset = sensed_sole_errors_m(plan, localize=True, slide_m=SLIDE_M)
-    assert offset[0] > 0.06  # forward, as they slid
-    # 21 mm measured: the clamps, turned about their bar, take part of the slide across
-    # their cavity, where its room is 50 mm.
-    assert found < 0.025
+    assert offset[0] > 0.05  # forward, as they slid
+    # 30 mm measured: the offsets' 15 mm deadband, and the clamps, turned about their bar,
+    # take part of the slide across their cavity, where its room is 50 mm (21 mm without the
+    # deadband).
+    assert found < 0.035
     # With the anchors right, the clamps agree with them: no move.
     _, offset = sensed_sole_errors_m(plan, localize=True, slide_m=np.zeros(3))
     assert np.linalg.norm(offset) < 0.01
