@@ -19,7 +19,7 @@ from expert.policy import expert_config
 from expert.robot_model import RobotModel
 from ladder_env.initial_posture import planned_qpos
 from models.hrp2 import GRIPPER_PRESETS
-from models.ladder_spec import ladder_preset
+from models.ladder_spec import FLOOR, ladder_preset
 
 
 def start_in_stance(env_id: str, plan, index: int, gripper: str = "firm"):
@@ -65,3 +65,13 @@ def on_rung_one_index(plan) -> int:
                 and all(stance.surface(hand) for hand in HANDS)):
             return index
     raise AssertionError("the plan has no stance on rung 1 with both clamps held")
+
+
+def both_hands_standing_index(plan) -> int:
+    """The first stance of ``plan`` with both clamps on a rung and both soles on the floor."""
+    for index, planned in enumerate(plan.stances):
+        stance = planned.stance
+        if (stance.surface("right_foot") == stance.surface("left_foot") == FLOOR
+                and all(stance.surface(hand) for hand in HANDS)):
+            return index
+    raise AssertionError("the plan has no standing stance with both clamps held")

@@ -10,7 +10,7 @@ clamps nor the soles may slide, and no servo may reach its torque limit.
 
 import numpy as np
 import pytest
-from planned_stance import start_in_stance
+from planned_stance import both_hands_standing_index, start_in_stance
 
 import ladder_env  # noqa: F401
 from expert.clamp_load_control import ClampLoadControl
@@ -20,7 +20,7 @@ from expert.planner import plan_climb
 from expert.robot_model import RobotModel
 from models.errors import ControllerError
 from models.hrp2 import GRIPPER_PRESETS
-from models.ladder_spec import FLOOR, ladder_preset
+from models.ladder_spec import ladder_preset
 
 SHIFT_N = 20.0  # vertical load moved from the left clamp's target to the right one's
 RUN_S = 3.0
@@ -33,16 +33,6 @@ def plan():
     return plan_climb(ladder_preset("iso14122"), target_rung=1,
                       jaw_stop_rad=GRIPPER_PRESETS["firm"].jaw_stop_rad,
                       q_start=RobotModel.load().half_sitting())
-
-
-def both_hands_standing_index(plan) -> int:
-    """The first stance with both clamps on a rung and both soles on the floor."""
-    for index, planned in enumerate(plan.stances):
-        stance = planned.stance
-        if (stance.surface("right_foot") == stance.surface("left_foot") == FLOOR
-                and all(stance.surface(hand) for hand in HANDS)):
-            return index
-    raise AssertionError("the plan has no standing stance with both clamps held")
 
 
 def hold_with_shifted_targets(plan, admittance: float) -> dict:

@@ -17,15 +17,14 @@ from types import SimpleNamespace
 import numpy as np
 import pinocchio as pin
 import pytest
-from planned_stance import start_in_stance
+from planned_stance import both_hands_standing_index, start_in_stance
 
 import ladder_env  # noqa: F401
 from expert.clamp_localization import bar_room_local, cavity_offset_world
-from expert.climbing_states import HANDS
 from expert.planner import plan_climb
 from expert.robot_model import RobotModel
 from models.hrp2 import GRIPPER_PRESETS
-from models.ladder_spec import FLOOR, ladder_preset
+from models.ladder_spec import ladder_preset
 from models.stance_geometry import HAND_ON_RUNG_ROTATION, clamp_on_rung_position
 
 JAW_STOP_RAD = GRIPPER_PRESETS["firm"].jaw_stop_rad
@@ -78,17 +77,8 @@ def test_a_bar_bigger_than_the_cavity_gets_its_centre_line():
 
 @pytest.fixture(scope="module")
 def plan(ladder):
-    return plan_climb(ladder_preset("iso14122"), target_rung=1, jaw_stop_rad=JAW_STOP_RAD,
+    return plan_climb(ladder, target_rung=1, jaw_stop_rad=JAW_STOP_RAD,
                       q_start=RobotModel.load().half_sitting())
-
-
-def both_hands_standing_index(plan) -> int:
-    for index, planned in enumerate(plan.stances):
-        stance = planned.stance
-        if (stance.surface("right_foot") == stance.surface("left_foot") == FLOOR
-                and all(stance.surface(hand) for hand in HANDS)):
-            return index
-    raise AssertionError("the plan has no standing stance with both clamps held")
 
 
 def sensed_sole_errors_m(plan, localize: bool, slide_m: np.ndarray) -> tuple[float, np.ndarray]:
