@@ -338,13 +338,13 @@ class ClimbContext:
         far from its bar: not a fix)."""
         offsets = []
         for hand, frame in HAND_FRAMES.items():
-            rung = rung_index(self.surfaces.get(hand, "")) if hand in self.controller.qp.contacts \
-                else None
-            if rung is not None:
-                offset = cavity_offset_world(self.plan.ladder, self.plan.jaw_stop_rad, rung,
-                                             kinematics.frame_placement(frame))
-                size = np.linalg.norm(offset)  # less the deadband, towards zero
-                offsets.append(offset * max(0.0, 1.0 - CLAMP_OFFSET_DEADBAND_M / max(size, 1e-9)))
+            rung = rung_index(self.surfaces.get(hand, ""))
+            if rung is None or hand not in self.controller.qp.contacts:
+                continue
+            offset = cavity_offset_world(self.plan.ladder, self.plan.jaw_stop_rad, rung,
+                                         kinematics.frame_placement(frame))
+            size = np.linalg.norm(offset)  # less the deadband, towards zero
+            offsets.append(offset * max(0.0, 1.0 - CLAMP_OFFSET_DEADBAND_M / max(size, 1e-9)))
         if not offsets:
             return np.zeros(3)
         offset = np.mean(offsets, axis=0)

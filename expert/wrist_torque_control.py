@@ -27,9 +27,9 @@ import numpy as np
 import pinocchio as pin
 
 from expert.contacts import held_contact, turning_about_bar
-from models.stance_geometry import HAND_ON_RUNG_ROTATION
 from expert.tasks import FrameOrientationTask
 from models.errors import ControllerError
+from models.stance_geometry import HAND_ON_RUNG_ROTATION
 
 BAR_AXIS_LOCAL = 1  # a clamp frame's y: its bar's axis
 WRIST_PITCH_JOINT = {"right": "RARM_JOINT5", "left": "LARM_JOINT5"}

@@ -68,7 +68,7 @@ def test_a_clamp_off_its_rung_is_offset_by_what_lies_beyond_the_room(ladder):
     assert ahead == pytest.approx([-(0.1 - (palm - lip)), 0.0, 0.0], abs=1e-9)
 
 
-def test_a_bar_bigger_than_the_cavity_gets_its_centre_line():
+def test_a_bar_bigger_than_the_cavity_leaves_it_a_line():
     too_big = SimpleNamespace(rung_vertical_size=0.1, rung_step_depth=0.1)  # 0.075 x 0.036 m
     (across_low, across_high), (lip, palm) = bar_room_local(too_big, JAW_STOP_RAD)
     assert across_low == across_high == 0.0
