@@ -970,6 +970,10 @@ LIMB_OFFSET_MAX_SPEED_M_S = 0.2
 LIMB_MAX_OFFSET_M = 0.2
 HAND_LOAD_TIMEOUT_S = 1.5  # a clamp shut on the ladder is loaded towards its plan this long
 HAND_OVERSHOOT_M = 0.03  # a clamp's approach target goes this far past its planned placement
+# A clamp's approach retried after it stopped short of its bar, untouched, goes this much
+# further each time: the sensed clamp can be centimetres ahead of the real one (the default
+# ladder, seed 0: its bar 21 mm short of the palm with the sensed clamp 13 mm past it).
+HAND_RETRY_OVERSHOOT_STEP_M = 0.02
 # A sole's: the robot hanging from its clamps sags several cm below the rigid model.
 FOOT_OVERSHOOT_M = 0.05
 # The bar on the palm: this much force against the approach [N], for HAND_PALM_TOUCH_S (the
@@ -1304,19 +1308,21 @@ class Transfer(TimedState):
 class Approach(TimedState):
     """Moves ``limb`` from its approach start towards the planned contact at ``speed_m_s``
     (its own surface exempt from collision avoidance). A sole goes up to ``overshoot_m``
-    beyond it, until the measured external force exceeds ``threshold_n`` (pressed on its
+    (FOOT_OVERSHOOT_M if None) beyond it, until the measured external force exceeds ``threshold_n`` (pressed on its
     rung): done, "no_contact" when the overshoot is reached first. A clamp goes to the
-    planned placement and up to HAND_OVERSHOOT_M past it (its jaw wide open): done when the bar
+    planned placement and up to ``overshoot_m`` (HAND_OVERSHOOT_M if None) past it (its jaw wide
+    open): done when the bar
     presses the palm (``threshold_n`` against the approach for HAND_PALM_TOUCH_S; a push
     sideways, the bar on a wall's edge, slides the clamp off the edge instead) or when the
     *real* clamp, as sensed (:meth:`ClimbContext.sensed_frame_position`), is at the placement;
-    "clamp_blocked" when neither happens in time. The model's clamp being there is no
+    "clamp_blocked" when neither happens in time (``struck`` True when the bar pushed it back
+    across the mouth, not on the palm). The model's clamp being there is no
     confirmation: the real one hangs centimetres off it, and a jaw shut there closes on
     nothing. The path is the real limb's (:meth:`ClimbContext.model_target`)."""
 
     def __init__(self, limb: str, target: PlannedContact, speed_m_s: float = 0.05,
                  threshold_n: float | None = None,
-                 overshoot_m: float = FOOT_OVERSHOOT_M) -> None:
+                 overshoot_m: float | None = None) -> None:
         self.limb, self.target = limb, target
         self.is_hand = limb in HANDS
         if threshold_n is None:
@@ -1324,7 +1330,9 @@ class Approach(TimedState):
         self.speed, self.threshold = speed_m_s, threshold_n
         # A clamp's frame task settles 1-2 cm short of its target against the core tasks: its
         # target goes on past the planned placement until the palm meets the bar.
-        self.overshoot = HAND_OVERSHOOT_M if self.is_hand else overshoot_m
+        if overshoot_m is None:
+            overshoot_m = HAND_OVERSHOOT_M if self.is_hand else FOOT_OVERSHOOT_M
+        self.overshoot = overshoot_m
         self.name = f"approach_{limb}"
 
     def start(self, context: ClimbContext, sensed: dict) -> None:
@@ -1347,6 +1355,7 @@ class Approach(TimedState):
         context.refresh_collision_pairs()
         self.side_shift = np.zeros(3)
         self.touch_s = 0.0
+        self.struck = False
 
     def run(self, context: ClimbContext, sensed: dict) -> bool:
         self.tick(context)
@@ -1376,6 +1385,7 @@ class Approach(TimedState):
                     return True  # the palm on the bar
                 # A wall or the lip on the bar: pushing on would load the arms that hold the
                 # robot (a shoulder servo switched off); back off and approach again.
+                self.struck = True
                 self._output = (f"clamp_blocked: {self.limb} struck its bar "
                                 f"{abs(across) * 1e3:.0f} mm across the mouth")
                 return True

@@ -116,3 +116,39 @@ def test_a_wall_striking_the_bar_on_an_aslant_path_does_not(robot, monkeypatch):
     monkeypatch.setattr(climbing_states, "HAND_MOUTH_HALF_WIDTH_M", np.inf)
     approach, ended_s = run_approach(robot, start=start, strike_m=strike_m)
     assert approach.output() == DONE and ended_s < 3.0
+
+
+def test_a_retried_approach_goes_further_after_stopping_short_untouched(robot):
+    """The sensed clamp passes its goal 12 mm aside (along the rung: an arm that cannot come
+    closer), and the real bar is 55 mm past the planned placement along the path (the sensed
+    clamp centimetres ahead of the real one: the default ladder, seed 0). The first approach
+    stops short of it, untouched; the plan execution's retry goes further and finds it."""
+    from types import SimpleNamespace as Stub
+
+    from expert.plan_execution import PlanExecution
+
+    lag_m, strike_m = (0.0, 0.012, 0.0), -0.055
+    first, _ = run_approach(robot, lag_m=lag_m, strike_m=strike_m)
+    assert first.output().startswith("clamp_blocked: right_hand ") and not first.struck
+    assert "0 N on it" in first.output()
+    attempts = Stub(grasp_retries=3, _retries_left={})
+    retried = first
+    for attempt in range(1, 4):
+        back_off, retried = PlanExecution._retry(attempts, retried, retried.output())
+        assert type(back_off).__name__ == "BackOff"
+        assert retried.overshoot == pytest.approx(
+            climbing_states.HAND_OVERSHOOT_M + attempt * climbing_states.HAND_RETRY_OVERSHOOT_STEP_M)
+        context = StrikingContext(robot, MOUTH_AXIS_START, lag_m, strike_m)
+        retried.start(context, {})
+        for _ in range(20_000):
+            if retried.run(context, {}):
+                break
+        if retried.output() == DONE:
+            break
+    assert retried.output() == DONE and attempt == 2  # 0.07 m past: beyond the bar at 55 mm
+    # A clamp that struck its bar across the mouth is not sent further on its retry.
+    struck, _ = run_approach(robot, lag_m=(0.058, 0.0, 0.0))
+    assert struck.struck
+    _, again = PlanExecution._retry(Stub(grasp_retries=3, _retries_left={}), struck,
+                                    struck.output())
+    assert again.overshoot == climbing_states.HAND_OVERSHOOT_M
