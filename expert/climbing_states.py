@@ -974,6 +974,10 @@ HAND_OVERSHOOT_M = 0.03  # a clamp's approach target goes this far past its plan
 # further each time: the sensed clamp can be centimetres ahead of the real one (the default
 # ladder, seed 0: its bar 21 mm short of the palm with the sensed clamp 13 mm past it).
 HAND_RETRY_OVERSHOOT_STEP_M = 0.02
+# ... unless the model's clamp itself stopped this far [m] from its target: the arm at its
+# reach, where a farther target only stretches it (tasks-v0 climb seed 1002, firm: 43-67 mm;
+# the default ladder's 13 mm).
+HAND_RETRY_MAX_MODEL_SHORTFALL_M = 0.02
 # A sole's: the robot hanging from its clamps sags several cm below the rigid model.
 FOOT_OVERSHOOT_M = 0.05
 # The bar on the palm: this much force against the approach [N], for HAND_PALM_TOUCH_S (the
@@ -1316,7 +1320,8 @@ class Approach(TimedState):
     sideways, the bar on a wall's edge, slides the clamp off the edge instead) or when the
     *real* clamp, as sensed (:meth:`ClimbContext.sensed_frame_position`), is at the placement;
     "clamp_blocked" when neither happens in time (``struck`` True when the bar pushed it back
-    across the mouth, not on the palm). The model's clamp being there is no
+    across the mouth, not on the palm; ``model_shortfall_m``, on a timeout, how far the model's
+    clamp stopped from its target: the arm's reach). The model's clamp being there is no
     confirmation: the real one hangs centimetres off it, and a jaw shut there closes on
     nothing. The path is the real limb's (:meth:`ClimbContext.model_target`)."""
 
@@ -1356,6 +1361,7 @@ class Approach(TimedState):
         self.side_shift = np.zeros(3)
         self.touch_s = 0.0
         self.struck = False
+        self.model_shortfall_m = 0.0
 
     def run(self, context: ClimbContext, sensed: dict) -> bool:
         self.tick(context)
@@ -1392,6 +1398,8 @@ class Approach(TimedState):
             if travelled >= self.length and error < HAND_REACH_M:
                 return True
             if self.elapsed_s >= (self.length + self.overshoot) / self.speed + HAND_INSERT_TIMEOUT_S:
+                self.model_shortfall_m = float(np.linalg.norm(
+                    self.position.target - context.frame_placement(frame).translation))
                 self._output = (f"clamp_blocked: {self.limb} {error * 1e3:.0f} mm from its "
                                 f"bar, {force:.0f} N on it")
                 return True

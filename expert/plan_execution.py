@@ -10,6 +10,7 @@ from collections import deque
 import numpy as np
 
 from expert.climbing_states import (
+    HAND_RETRY_MAX_MODEL_SHORTFALL_M,
     HAND_RETRY_OVERSHOOT_STEP_M,
     Approach,
     BackOff,
@@ -34,7 +35,8 @@ class PlanExecution:
     A grasp that does not confirm (the shut jaw short of its stop), or a clamp's approach
     blocked short of its bar, is retried up to ``grasp_retries`` times per grasp: re-open,
     back off, approach again (and shut); an approach that stopped short of its bar untouched
-    goes HAND_RETRY_OVERSHOOT_STEP_M further past its placement each time. A held clamp that opens during another limb's
+    (its model's clamp at its target: not the arm's reach) goes HAND_RETRY_OVERSHOOT_STEP_M
+    further past its placement each time. A held clamp that opens during another limb's
     transfer stops the transfer; it is shut again and confirmed (``Regrasp``) before the
     transfer goes on from where it stopped, up to ``grasp_retries`` times per clamp. Any other
     primitive that fails (its output is not :data:`expert.fsm.DONE`), or a grasp out of
@@ -120,7 +122,8 @@ class PlanExecution:
         self._retries_left[state.limb] = left - 1
         target = state.target
         overshoot_m = None
-        if approach_blocked and not state.struck:
+        if (approach_blocked and not state.struck
+                and state.model_shortfall_m <= HAND_RETRY_MAX_MODEL_SHORTFALL_M):
             overshoot_m = state.overshoot + HAND_RETRY_OVERSHOOT_STEP_M  # the bar is further on
         again = [BackOff(state.limb, target), Approach(state.limb, target, overshoot_m=overshoot_m)]
         if grasp_failed:

@@ -40,9 +40,10 @@ class StrikingContext(SimpleNamespace):
     """The part of a ClimbContext an approach reads. The sensed clamp starts at ``start`` and
     follows its position target along the straight approach, offset by ``lag_m`` (an arm
     that cannot come closer sideways), until ``strike_m`` [m] from its goal along the path:
-    there it strikes something and stops, and feels a 30 N push back along the approach."""
+    there it strikes something and stops, and feels a 30 N push back along the approach. The
+    model's clamp (without the lag) stops ``reach_m`` past the goal too: the arm's reach."""
 
-    def __init__(self, robot, start, lag_m, strike_m) -> None:
+    def __init__(self, robot, start, lag_m, strike_m, reach_m=np.inf) -> None:
         self.start = np.asarray(start, dtype=float)
         path = GOAL - self.start
         self.length = float(np.linalg.norm(path))
@@ -52,7 +53,8 @@ class StrikingContext(SimpleNamespace):
                  FrameOrientationTask(robot, "r_gripper", np.eye(3), weight=5.0,
                                       stiffness=30.0))
         super().__init__(limb_tasks={"right_hand": tasks}, controller=SimpleNamespace(dt=DT),
-                         exempt=[], lag=np.asarray(lag_m, dtype=float), stop=self.length - strike_m)
+                         exempt=[], lag=np.asarray(lag_m, dtype=float), stop=self.length - strike_m,
+                         reach=self.length + reach_m)
 
     def limb_task(self, limb, frame):
         return self.limb_tasks[limb]
@@ -65,7 +67,11 @@ class StrikingContext(SimpleNamespace):
 
     def _travelled(self) -> float:
         target = self.limb_tasks["right_hand"][0].target
-        return min(float((target - self.start) @ self.direction), self.stop)
+        return min(float((target - self.start) @ self.direction), self.stop, self.reach)
+
+    def frame_placement(self, frame):
+        """The model's clamp: on the path, as far as the target, the bar and the arm allow."""
+        return SimpleNamespace(translation=self.start + self._travelled() * self.direction)
 
     def sensed_frame_position(self, frame, sensed):
         return self.start + self._travelled() * self.direction + self.lag
@@ -75,9 +81,9 @@ class StrikingContext(SimpleNamespace):
         return -30.0 * self.direction if struck else np.zeros(3)
 
 
-def run_approach(robot, start=MOUTH_AXIS_START, lag_m=(0.0, 0.0, 0.0), strike_m=0.02
-                 ) -> tuple[Approach, float]:
-    context = StrikingContext(robot, start, lag_m, strike_m)
+def run_approach(robot, start=MOUTH_AXIS_START, lag_m=(0.0, 0.0, 0.0), strike_m=0.02,
+                 reach_m=np.inf) -> tuple[Approach, float]:
+    context = StrikingContext(robot, start, lag_m, strike_m, reach_m)
     approach = Approach("right_hand", planned_clamp())
     approach.start(context, {})
     for tick in range(1, 20_000):
@@ -146,6 +152,14 @@ def test_a_retried_approach_goes_further_after_stopping_short_untouched(robot):
         if retried.output() == DONE:
             break
     assert retried.output() == DONE and attempt == 2  # 0.07 m past: beyond the bar at 55 mm
+    # An arm at its reach (the model's clamp 30 mm short of its target: tasks-v0 seed 1002)
+    # is not sent further: a farther target would only stretch it.
+    blocked, _ = run_approach(robot, lag_m=lag_m, strike_m=strike_m, reach_m=0.0)
+    assert blocked.output().startswith("clamp_blocked") and not blocked.struck
+    assert blocked.model_shortfall_m == pytest.approx(climbing_states.HAND_OVERSHOOT_M, abs=1e-3)
+    _, again = PlanExecution._retry(Stub(grasp_retries=3, _retries_left={}), blocked,
+                                    blocked.output())
+    assert again.overshoot == climbing_states.HAND_OVERSHOOT_M
     # A clamp that struck its bar across the mouth is not sent further on its retry.
     struck, _ = run_approach(robot, lag_m=(0.058, 0.0, 0.0))
     assert struck.struck
