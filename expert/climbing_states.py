@@ -1312,12 +1312,12 @@ class Transfer(TimedState):
 class Approach(TimedState):
     """Moves ``limb`` from its approach start towards the planned contact at ``speed_m_s``
     (its own surface exempt from collision avoidance). A sole goes up to ``overshoot_m``
-    (FOOT_OVERSHOOT_M if None) beyond it, until the measured external force exceeds ``threshold_n`` (pressed on its
-    rung): done, "no_contact" when the overshoot is reached first. A clamp goes to the
-    planned placement and up to ``overshoot_m`` (HAND_OVERSHOOT_M if None) past it (its jaw wide
-    open): done when the bar
-    presses the palm (``threshold_n`` against the approach for HAND_PALM_TOUCH_S; a push
-    sideways, the bar on a wall's edge, slides the clamp off the edge instead) or when the
+    (FOOT_OVERSHOOT_M if None) beyond it, until the measured external force exceeds
+    ``threshold_n`` (pressed on its rung): done, "no_contact" when the overshoot is reached
+    first. A clamp goes to the planned placement and up to ``overshoot_m`` (HAND_OVERSHOOT_M if
+    None) past it (its jaw wide open): done when the bar presses the palm (``threshold_n``
+    against the approach for HAND_PALM_TOUCH_S; a push sideways, the bar on a wall's edge,
+    slides the clamp off the edge instead) or when the
     *real* clamp, as sensed (:meth:`ClimbContext.sensed_frame_position`), is at the placement;
     "clamp_blocked" when neither happens in time (``struck`` True when the bar pushed it back
     across the mouth, not on the palm; ``model_shortfall_m``, on a timeout, how far the model's

@@ -11,9 +11,16 @@ import numpy as np
 import pytest
 
 from expert import climbing_states
-from expert.climbing_states import HAND_MOUTH_HALF_WIDTH_M, Approach
+from expert.climbing_states import (
+    HAND_MOUTH_HALF_WIDTH_M,
+    HAND_OVERSHOOT_M,
+    HAND_RETRY_OVERSHOOT_STEP_M,
+    Approach,
+    BackOff,
+)
 from expert.fsm import DONE
 from expert.plan import PlannedContact
+from expert.plan_execution import PlanExecution
 from expert.robot_model import RobotModel
 from expert.tasks import FrameOrientationTask, FramePositionTask
 
@@ -82,9 +89,11 @@ class StrikingContext(SimpleNamespace):
 
 
 def run_approach(robot, start=MOUTH_AXIS_START, lag_m=(0.0, 0.0, 0.0), strike_m=0.02,
-                 reach_m=np.inf) -> tuple[Approach, float]:
+                 reach_m=np.inf, approach: Approach | None = None) -> tuple[Approach, float]:
+    """Runs ``approach`` (a fresh one if None) to its end in a StrikingContext."""
     context = StrikingContext(robot, start, lag_m, strike_m, reach_m)
-    approach = Approach("right_hand", planned_clamp())
+    if approach is None:
+        approach = Approach("right_hand", planned_clamp())
     approach.start(context, {})
     for tick in range(1, 20_000):
         if approach.run(context, {}):
@@ -129,26 +138,18 @@ def test_a_retried_approach_goes_further_after_stopping_short_untouched(robot):
     closer), and the real bar is 55 mm past the planned placement along the path (the sensed
     clamp centimetres ahead of the real one: the default ladder, seed 0). The first approach
     stops short of it, untouched; the plan execution's retry goes further and finds it."""
-    from types import SimpleNamespace as Stub
-
-    from expert.plan_execution import PlanExecution
-
     lag_m, strike_m = (0.0, 0.012, 0.0), -0.055
     first, _ = run_approach(robot, lag_m=lag_m, strike_m=strike_m)
     assert first.output().startswith("clamp_blocked: right_hand ") and not first.struck
     assert "0 N on it" in first.output()
-    attempts = Stub(grasp_retries=3, _retries_left={})
+    attempts = SimpleNamespace(grasp_retries=3, _retries_left={})
     retried = first
     for attempt in range(1, 4):
         back_off, retried = PlanExecution._retry(attempts, retried, retried.output())
-        assert type(back_off).__name__ == "BackOff"
+        assert isinstance(back_off, BackOff)
         assert retried.overshoot == pytest.approx(
-            climbing_states.HAND_OVERSHOOT_M + attempt * climbing_states.HAND_RETRY_OVERSHOOT_STEP_M)
-        context = StrikingContext(robot, MOUTH_AXIS_START, lag_m, strike_m)
-        retried.start(context, {})
-        for _ in range(20_000):
-            if retried.run(context, {}):
-                break
+            HAND_OVERSHOOT_M + attempt * HAND_RETRY_OVERSHOOT_STEP_M)
+        run_approach(robot, lag_m=lag_m, strike_m=strike_m, approach=retried)
         if retried.output() == DONE:
             break
     assert retried.output() == DONE and attempt == 2  # 0.07 m past: beyond the bar at 55 mm
@@ -156,13 +157,13 @@ def test_a_retried_approach_goes_further_after_stopping_short_untouched(robot):
     # is not sent further: a farther target would only stretch it.
     blocked, _ = run_approach(robot, lag_m=lag_m, strike_m=strike_m, reach_m=0.0)
     assert blocked.output().startswith("clamp_blocked") and not blocked.struck
-    assert blocked.model_shortfall_m == pytest.approx(climbing_states.HAND_OVERSHOOT_M, abs=1e-3)
-    _, again = PlanExecution._retry(Stub(grasp_retries=3, _retries_left={}), blocked,
+    assert blocked.model_shortfall_m == pytest.approx(HAND_OVERSHOOT_M, abs=1e-3)
+    _, again = PlanExecution._retry(SimpleNamespace(grasp_retries=3, _retries_left={}), blocked,
                                     blocked.output())
-    assert again.overshoot == climbing_states.HAND_OVERSHOOT_M
+    assert again.overshoot == HAND_OVERSHOOT_M
     # A clamp that struck its bar across the mouth is not sent further on its retry.
     struck, _ = run_approach(robot, lag_m=(0.058, 0.0, 0.0))
     assert struck.struck
-    _, again = PlanExecution._retry(Stub(grasp_retries=3, _retries_left={}), struck,
+    _, again = PlanExecution._retry(SimpleNamespace(grasp_retries=3, _retries_left={}), struck,
                                     struck.output())
-    assert again.overshoot == climbing_states.HAND_OVERSHOOT_M
+    assert again.overshoot == HAND_OVERSHOOT_M
