@@ -108,16 +108,9 @@ def _axis_box(name, half_sizes, center, rotation=None) -> LadderShape:
     return LadderShape(name, coal.Box(*sizes), pin.SE3(rotation, np.asarray(center, float)))
 
 
-# Shapes for posture generation only (no real shape): the gap above rung k, in the rungs' plane.
-RUNG_GAP_PREFIX = "rung_gap_"
-
-
-def ladder_shapes(spec: LadderSpec, floor: bool = False, rung_gaps: bool = False
-                  ) -> dict[str, LadderShape]:
+def ladder_shapes(spec: LadderSpec, floor: bool = False) -> dict[str, LadderShape]:
     """The ladder's collision shapes by name (world placements), matching ``models.ladder``;
-    with ``floor``, also the floor, ``floor``: the half-space z <= 0; with ``rung_gaps``, a
-    box filling each gap between two rungs in the rungs' plane (``rung_gap_k``, above rung k;
-    no real shape: the posture generators keep the knees behind the rungs with them)."""
+    with ``floor``, also the floor, ``floor``: the half-space z <= 0."""
     shapes: dict[str, LadderShape] = {}
     if floor:
         shapes[FLOOR] = LadderShape(FLOOR, coal.Halfspace(np.array([0.0, 0.0, 1.0]), 0.0),
@@ -144,15 +137,6 @@ def ladder_shapes(spec: LadderSpec, floor: bool = False, rung_gaps: bool = False
     for name, sign in ((LEFT_STRINGER, 1.0), (RIGHT_STRINGER, -1.0)):
         shapes[name] = _axis_box(name, half, [spec.axis_x(zc), sign * spec.stringer_y, zc],
                                  rotation)
-    if rung_gaps:
-        for k in range(1, spec.n_rungs):
-            low, high = spec.rung_center(k), spec.rung_center(k + 1)
-            half_length = 0.5 * float(np.linalg.norm(high - low)) - 0.5 * spec.rung_vertical_size
-            if half_length <= 0.0:
-                continue
-            name = f"{RUNG_GAP_PREFIX}{k}"
-            shapes[name] = _axis_box(name, [0.5 * spec.rung_step_depth, 0.5 * spec.clear_width,
-                                            half_length], 0.5 * (low + high), rotation)
     if spec.landing:
         h = spec.landing_height
         shapes[LANDING] = _axis_box(
@@ -174,7 +158,7 @@ class CollisionGeometry:
     """
 
     def __init__(self, ladder: LadderSpec | None = None, robot_model: pin.Model | None = None,
-                 floor: bool = False, rung_gaps: bool = False) -> None:
+                 floor: bool = False) -> None:
         model, self.geometry_model, full, full_geometry = _robot_geometries()
         self.model = model  # the reduced model the geoms hang on (same joints as RobotModel's)
         if robot_model is not None:
@@ -196,7 +180,7 @@ class CollisionGeometry:
                                     for n in GRIPPER_JOINTS])  # fully open until told
         self.set_jaw_angles(self.jaw_angles)
         self.ladder = ladder
-        self.ladder_shapes = ladder_shapes(ladder, floor, rung_gaps) if ladder is not None else {}
+        self.ladder_shapes = ladder_shapes(ladder, floor) if ladder is not None else {}
         self._request = coal.DistanceRequest()
         self._request.enable_signed_distance = True
         self._ladder_transforms = {name: s.transform for name, s in self.ladder_shapes.items()}

@@ -32,7 +32,7 @@ import pinocchio as pin
 
 from expert.collision_geometry import CollisionGeometry
 from expert.plan import PlannedStance
-from expert.planner import PlannerSettings, apply_settings, held_target, keeps_knees_behind_rungs
+from expert.planner import PlannerSettings, apply_settings, held_target
 from expert.posture_generator import (
     ContactTarget,
     PostureProblem,
@@ -75,8 +75,7 @@ class OnlinePostures:
         self.ladder, self.jaw_stop_rad, self.settings = ladder, jaw_stop_rad, settings
         self.swing_joint_limit_margin = float(swing_joint_limit_margin)
         self.robot = robot or RobotModel.load()
-        self.collision = CollisionGeometry(ladder, self.robot.model, floor=True,
-                                           rung_gaps=keeps_knees_behind_rungs(ladder, settings))
+        self.collision = CollisionGeometry(ladder, self.robot.model, floor=True)
         self.collision.set_jaw_angles([jaw_stop_rad, jaw_stop_rad])
 
     def posture(self, planned: PlannedStance, held: dict[str, pin.SE3], q_init: np.ndarray,

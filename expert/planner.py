@@ -49,12 +49,11 @@ from expert.climbing_pattern import (
     highest_foot_rung,
     resolve_pattern,
 )
-from expert.collision_geometry import RUNG_GAP_PREFIX, CollisionGeometry
+from expert.collision_geometry import CollisionGeometry
 from expert.global_posture_generator import generate_postures
 from expert.plan import Plan, PlannedContact, PlannedStance
 from expert.plan_checker import check_plan
 from expert.posture_generator import (
-    ClearancePair,
     ContactTarget,
     PostureProblem,
     PostureResult,
@@ -88,9 +87,6 @@ __all__ = [
 ]
 
 MODES = ("sequential", "global")
-# The fixed ladders of EN ISO 14122-4 (75-90 deg): a knee stays behind their rungs. On a
-# stair-like incline (the DRC's 60 deg) the knees pass over the steps.
-KNEES_BEHIND_RUNGS_MIN_ANGLE_DEG = 75.0
 HELD_TURN_RAD = 1.0  # how far a held contact may turn about its bar between two stances
 
 
@@ -173,13 +169,6 @@ class PlannerSettings:
             decides the split: at the soles' 1e-6 the clamps' many cone edges took 100-140 N
             each, which the expert's clamp load control then pulls the real clamps to. The
             expert leaves it None: at 1e-4 it mounted no more often (see the README).
-        knees_behind_rungs: on a ladder of KNEES_BEHIND_RUNGS_MIN_ANGLE_DEG or steeper, keep
-            the thighs and knees out of the gaps between rungs (CLEARANCE_MARGIN_M from a box
-            filling each gap in the rungs' plane). A knee threaded between two rungs in front
-            of a vertical ladder is a posture that no sole path from behind the rungs reaches:
-            with the ``hrp2_2014`` clamps the 0.50 m preset's plan hung the body close and put
-            the right knee 0.16 m in front of the rungs from stance 4 on, and the climb's
-            first step stopped with the thigh under rung 2, the sole 299 mm short.
     """
 
     weights: PostureWeights = field(default_factory=PostureWeights)
@@ -198,7 +187,6 @@ class PlannerSettings:
     clamp_turn_rad: float | None = None
     previous_posture_pull: float = 0.0
     standing_clamp_force: float | None = None
-    knees_behind_rungs: bool = True
 
     def __post_init__(self) -> None:
         if self.max_iterations < 1 or self.global_max_iterations < 1:
@@ -341,13 +329,6 @@ def apply_settings(problem: PostureProblem, settings: PlannerSettings) -> Postur
     return problem
 
 
-def keeps_knees_behind_rungs(ladder: LadderSpec, settings: PlannerSettings) -> bool:
-    """Whether postures on ``ladder`` keep the thighs and knees out of the gaps between rungs
-    (``settings.knees_behind_rungs``, on ladders of KNEES_BEHIND_RUNGS_MIN_ANGLE_DEG or
-    steeper)."""
-    return settings.knees_behind_rungs and ladder.angle_deg >= KNEES_BEHIND_RUNGS_MIN_ANGLE_DEG
-
-
 class _Context:
     """The models a planning run shares: the rigid robot, the ladder's collision geometry
     with the jaws shut."""
@@ -358,8 +339,7 @@ class _Context:
         self.strategy = settings.strategies[0]
         self.robot = robot or RobotModel.load()
         check_joint_torque_fractions(self.robot, settings.joint_torque_fractions, PlanningError)
-        self.collision = CollisionGeometry(ladder, self.robot.model, floor=True,
-                                           rung_gaps=keeps_knees_behind_rungs(ladder, settings))
+        self.collision = CollisionGeometry(ladder, self.robot.model, floor=True)
         self.collision.set_jaw_angles([jaw_stop_rad, jaw_stop_rad])
         model = self.robot.model
         self.reference_joints = {model.idx_qs[model.getJointId(name)]: value
@@ -785,36 +765,18 @@ def _carried_up(ladder: LadderSpec, problem: PostureProblem, result: PostureResu
 def _initial_guesses(ctx: _Context, problem: PostureProblem, inits: list[np.ndarray],
                      where: str, last: np.ndarray | None = None):
     """The guesses to start ``problem`` from, lazily: each of ``inits``, then the first of
-    them carried to the contacts without clearances but the rung gaps' (the clearance rows
-    can hold a limb behind a rung on its way to the next one; from the contacts, they push
-    it out), then ``last`` (a posture found for the stance before its turn,
-    :attr:`_Context.guesses`: after the others, which carry on from the choices of the
-    stances before). A guess with
-    a knee through a gap between rungs is left out: the rung gaps' boxes are wider than a
-    thigh is long, so no step of the SQP pushes the knee back out of one (it spent most of
-    its iterations on such guesses, in QPs their linearized clearances made infeasible)."""
-    gaps = [pair for pair in problem.clearance_pairs
-            if pair.other_geom.startswith(RUNG_GAP_PREFIX)]
-    for guess in inits:
-        if not _threads_a_rung_gap(ctx, gaps, guess[0] if isinstance(guess, tuple) else guess):
-            yield guess
-    free = replace(problem, clearance_pairs=gaps)
+    them carried to the contacts without clearances (the clearance rows can hold a limb
+    behind a rung on its way to the next one; from the contacts, they push it out), then
+    ``last`` (a posture found for the stance before its turn, :attr:`_Context.guesses`:
+    after the others, which carry on from the choices of the stances before)."""
+    yield from inits
+    free = replace(problem, clearance_pairs=[])
     first = inits[0][0] if isinstance(inits[0], tuple) else inits[0]
     result = ctx.solve(free, first, None, where)
     if result.residuals.get("equilibrium", np.inf) < 1.0:
         yield result.q
     if last is not None:
         yield last
-
-
-def _threads_a_rung_gap(ctx: _Context, gap_pairs: list[ClearancePair], q: np.ndarray
-                        ) -> bool:
-    """Whether a knee of posture ``q`` is inside one of ``gap_pairs``' rung gaps."""
-    if not gap_pairs:
-        return False
-    ctx.robot.update_kinematics(np.asarray(q, dtype=float))
-    return any(ctx.collision.distance(ctx.robot.data, pair.robot_geom, pair.other_geom
-                                      ).distance < 0.0 for pair in gap_pairs)
 
 
 def _released(stances: list[Stance], index: int) -> LimbContact | None:

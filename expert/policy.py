@@ -50,10 +50,8 @@ EXPERT_PLANNING_BUDGET = 5000  # SQP iterations per plan
 # 7: the floor is a shape the postures keep clear of, a lifted sole rests on its surface at
 # most, expert.stance_problem.clearance_pairs; 8: with no pattern asked for, the planner falls
 # back on the next of expert.climbing_pattern.candidate_patterns where the ladder's default
-# gives no plan, so a failure cached before may now have a plan; 9: on ladders of 75 deg or
-# steeper the thighs and knees stay out of the gaps between rungs,
-# PlannerSettings.knees_behind_rungs).
-PLAN_REVISION = 9
+# gives no plan, so a failure cached before may now have a plan).
+PLAN_REVISION = 8
 STANDING_COM_CENTERING = 1000.0  # per m^2 (the planner's default: 100)
 # per rad^2 of a held clamp's turn about its bar (the planner's default: 0, free within
 # planner.HELD_TURN_RAD). Free, the posture generator swung the mount's left clamp 1 rad and

@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from expert.collision_geometry import RUNG_GAP_PREFIX, CollisionGeometry
+from expert.collision_geometry import CollisionGeometry
 from expert.contacts import SOLE_SUPPORT_MARGIN_M, clamp_on_bar, sole_on_plane, sole_on_rung
 from expert.posture_generator import (
     ClearancePair,
@@ -54,10 +54,6 @@ __all__ = [
 # A bar frame: T (x column) along the rung (world y), B = world z, N = world x.
 BAR_ROTATION = np.column_stack([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
 CLEARANCE_MARGIN_M = 0.01  # robot-ladder clearance of every non-contact pair
-# The geoms kept out of the gaps between rungs (collision_geometry's rung_gap_k): a knee
-# threaded between two rungs in front of a vertical ladder is a posture no foot path reaches
-# from behind (the 0.50 m preset with the hrp2_2014 clamps: the knee in front of rung 2).
-KNEE_GEOMS = ("r_thigh", "l_thigh", "r_knee_cover", "l_knee_cover")
 CLAMP_CLEARANCE_TO_STRINGER_M = 0.06  # clamp centre to stringer: the clamp is 0.06 m long
 HAND_MIN_Y_M = 0.05  # a clamp stays on its own side of the ladder's centre line
 SOLE_MIN_Y_M = 0.03
@@ -243,8 +239,6 @@ def clearance_pairs(collision: CollisionGeometry, stance: Stance,
     for robot_geom in collision.robot_names:
         for ladder_geom in collision.ladder_names:
             if robot_geom in own.get(ladder_geom, ()):
-                continue
-            if ladder_geom.startswith(RUNG_GAP_PREFIX) and robot_geom not in KNEE_GEOMS:
                 continue
             margin = 0.0 if robot_geom in resting.get(ladder_geom, ()) else _pair_margin(
                 robot_geom, ladder_geom, margin_m)

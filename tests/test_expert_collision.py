@@ -9,7 +9,7 @@ import pinocchio as pin
 import pytest
 
 import ladder_env  # noqa: F401
-from expert.collision_geometry import RUNG_GAP_PREFIX, CollisionGeometry
+from expert.collision_geometry import CollisionGeometry
 from expert.constraints import CollisionConstraint
 from expert.controller import Controller
 from expert.robot_model import RobotModel
@@ -398,36 +398,3 @@ def test_with_the_constraint_the_hand_keeps_the_security_distance(with_constrain
     assert result["least"] >= result["security"] - 5e-4, result
     assert result["contacts"] == [], result["contacts"][:5]
     assert result["fallbacks"] <= 3, result
-
-
-@pytest.mark.parametrize("ladder_name", ["hrp2_2014", "drc_2013"])
-def test_rung_gap_boxes_fill_the_gaps_between_rungs_in_the_rungs_plane(robot, ladder_name):
-    """The planner's rung_gap_k boxes (no real shape): each fills the gap above rung k, from
-    rung to rung along the stringers, as deep as the rungs; the real shapes are unchanged."""
-    spec = ladder_preset(ladder_name)
-    plain = CollisionGeometry(spec, robot.model)
-    gaps = CollisionGeometry(spec, robot.model, rung_gaps=True)
-    gap_names = [name for name in gaps.ladder_names if name.startswith(RUNG_GAP_PREFIX)]
-    assert gap_names == [f"{RUNG_GAP_PREFIX}{k}" for k in range(1, spec.n_rungs)]
-    assert [name for name in gaps.ladder_names if name not in gap_names] == plain.ladder_names
-    data = robot.data
-    for k in (1, spec.n_rungs // 2):
-        low, high = spec.rung_center(k), spec.rung_center(k + 1)
-        middle = 0.5 * (low + high)
-        name = f"{RUNG_GAP_PREFIX}{k}"
-        half_depth = 0.5 * spec.rung_step_depth
-        assert gaps.point_distance(middle, name, data).distance == pytest.approx(-half_depth)
-        # Just under the upper rung and just over the lower one: inside, within a few mm of
-        # the rungs' surfaces.
-        for rung in (low, high):
-            towards = (middle - rung) / np.linalg.norm(middle - rung)
-            surface = rung + towards * (0.5 * spec.rung_vertical_size + 0.004)
-            assert -0.006 < gaps.point_distance(surface, name, data).distance < 0.0
-        # 3 cm behind the rungs' back face (the robot's side), at the gap's middle: outside
-        # by those 3 cm across the ladder's plane (tilted by 90 deg - angle); no box above
-        # the top rung.
-        behind = middle - np.array([half_depth + 0.03, 0.0, 0.0])
-        expected = (half_depth + 0.03) * np.sin(spec.angle_rad) - half_depth
-        assert gaps.point_distance(behind, name, data).distance == pytest.approx(expected,
-                                                                                 abs=1e-6)
-    assert f"{RUNG_GAP_PREFIX}{spec.n_rungs}" not in gaps.ladder_names

@@ -729,36 +729,3 @@ def test_the_crouched_fallback_plans_a_climb_the_default_pattern_does_not(robot)
             if s.surface(hand) and s.surface(foot) not in (None, "floor")]
     assert max(gaps) == 4
     assert check_plan(plan, robot).passed
-
-
-def _knees_in_front_of_the_rungs_m(robot, plan):
-    """Per posture of ``plan`` (each transition, then its stance), how far [m] the farther
-    knee joint is in front of the rungs' back face (negative: behind it)."""
-    ladder = plan.ladder
-    ahead = []
-    for planned in plan.stances:
-        for posture in ([planned.transition] if planned.transition else []) + [planned]:
-            robot.update_kinematics(posture.q)
-            knees = [robot.data.oMi[robot.model.getJointId(f"{leg}_JOINT3")].translation
-                     for leg in ("RLEG", "LLEG")]
-            ahead.append(max(k[0] - (ladder.axis_x(k[2]) - 0.5 * ladder.rung_step_depth)
-                             for k in knees))
-    return np.array(ahead)
-
-
-def test_the_knees_stay_behind_the_rungs_of_a_vertical_ladder(robot):
-    """With the hrp2_2014 clamps on the 0.50 m preset, the mount's stance with the right sole
-    on rung 1 once hung the body close to the ladder, the right knee 0.16 m in front of the
-    rungs between rungs 2 and 3, where no sole path from behind the rungs brings it (the
-    climb's first step stopped with the thigh under rung 2). PlannerSettings.
-    knees_behind_rungs keeps the knees out of the gaps between rungs: behind them."""
-    settings = expert_config("LadderMount-v0").planner
-    stances = climbing_sequence(ISO, target_rung=4)[:5]  # to the right sole on rung 1
-    request = dict(jaw_stop_rad=GRIPPER_PRESETS["hrp2_2014"].jaw_stop_rad, robot=robot,
-                   q_start=robot.half_sitting())
-    behind = plan_stances(ISO, stances, settings=settings, **request)
-    assert check_plan(behind, robot).passed
-    assert _knees_in_front_of_the_rungs_m(robot, behind).max() < -0.05
-    threaded = plan_stances(ISO, stances, settings=replace(settings, knees_behind_rungs=False),
-                            **request)
-    assert _knees_in_front_of_the_rungs_m(robot, threaded)[-1] > 0.1

@@ -16,12 +16,11 @@ from test_expert_limb_transfer import limb_step
 
 import ladder_env  # noqa: F401
 from expert.climbing_states import Transfer, foot_waypoints
-from expert.collision_geometry import RUNG_GAP_PREFIX
 from expert.online_postures import OnlinePostures
 from expert.plan_execution import PlanExecution
 from expert.planner import plan_climb
 from expert.policy import expert_config
-from expert.stance_problem import CLEARANCE_MARGIN_M, KNEE_GEOMS, SOLE_STRINGER_CLEARANCE_M
+from expert.stance_problem import CLEARANCE_MARGIN_M, SOLE_STRINGER_CLEARANCE_M
 from models.errors import ControllerError
 from models.hrp2 import GRIPPER_PRESETS
 from models.ladder_spec import ladder_preset
@@ -83,15 +82,9 @@ def test_the_body_holds_the_carried_sole_at_its_waypoint_clear_of_the_ladder(pla
             reached = data.oMf[robot.frame_id(contact.frame)].translation
             assert np.linalg.norm(reached - held[contact.limb].translation) < 2e-3, contact.limb
     assert np.max(np.abs(result.forces[LIMB])) < 1e-6  # carried: it bears nothing
-    # Clear of every ladder shape, rung 2 (the surface it is bound for) included; the knees
-    # out of the gaps between rungs (the planner's rung_gap_k boxes: behind the rungs).
+    # Clear of every ladder shape, rung 2 (the surface it is bound for) included.
     geometry = online.collision
     for ladder_geom in geometry.ladder_names:
-        if ladder_geom.startswith(RUNG_GAP_PREFIX):
-            for knee_geom in KNEE_GEOMS:
-                distance = geometry.distance(data, knee_geom, ladder_geom).distance
-                assert distance >= CLEARANCE_MARGIN_M - 1e-3, (knee_geom, ladder_geom, distance)
-            continue
         margin = (SOLE_STRINGER_CLEARANCE_M if ladder_geom.endswith("_stringer")
                   else CLEARANCE_MARGIN_M)
         distance = geometry.distance(data, FRAME, ladder_geom).distance
