@@ -133,6 +133,11 @@ def test_a_wall_striking_the_bar_on_an_aslant_path_does_not(robot, monkeypatch):
     assert approach.output() == DONE and ended_s < 3.0
 
 
+def retry_budget() -> SimpleNamespace:
+    """What PlanExecution._retry reads of its execution: three grasp retries, none spent."""
+    return SimpleNamespace(grasp_retries=3, _retries_left={})
+
+
 def test_a_retried_approach_goes_further_after_stopping_short_untouched(robot):
     """The sensed clamp passes its goal 12 mm aside (along the rung: an arm that cannot come
     closer), and the real bar is 55 mm past the planned placement along the path (the sensed
@@ -142,7 +147,7 @@ def test_a_retried_approach_goes_further_after_stopping_short_untouched(robot):
     first, _ = run_approach(robot, lag_m=lag_m, strike_m=strike_m)
     assert first.output().startswith("clamp_blocked: right_hand ") and not first.struck
     assert "0 N on it" in first.output()
-    attempts = SimpleNamespace(grasp_retries=3, _retries_left={})
+    attempts = retry_budget()
     retried = first
     for attempt in range(1, 4):
         back_off, retried = PlanExecution._retry(attempts, retried, retried.output())
@@ -158,12 +163,10 @@ def test_a_retried_approach_goes_further_after_stopping_short_untouched(robot):
     blocked, _ = run_approach(robot, lag_m=lag_m, strike_m=strike_m, reach_m=0.0)
     assert blocked.output().startswith("clamp_blocked") and not blocked.struck
     assert blocked.model_shortfall_m == pytest.approx(HAND_OVERSHOOT_M, abs=1e-3)
-    _, again = PlanExecution._retry(SimpleNamespace(grasp_retries=3, _retries_left={}), blocked,
-                                    blocked.output())
+    _, again = PlanExecution._retry(retry_budget(), blocked, blocked.output())
     assert again.overshoot == HAND_OVERSHOOT_M
     # A clamp that struck its bar across the mouth is not sent further on its retry.
     struck, _ = run_approach(robot, lag_m=(0.058, 0.0, 0.0))
     assert struck.struck
-    _, again = PlanExecution._retry(SimpleNamespace(grasp_retries=3, _retries_left={}), struck,
-                                    struck.output())
+    _, again = PlanExecution._retry(retry_budget(), struck, struck.output())
     assert again.overshoot == HAND_OVERSHOOT_M
