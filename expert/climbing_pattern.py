@@ -56,8 +56,10 @@ HAND_GRASP_HEIGHT_M = 1.0  # standing on the floor, the hands grasp the rung nea
 # ... or, where both clamps do not reach that one, another within these heights [m]: on the
 # tasks-v0 ladders, from the floor, a 0.40 m wide ladder's rung at 1.08 m (shoulder height) is
 # out of reach for both clamps at once, each shoulder's roll at its inward limit; the rung above
-# it, at 1.36 m, is not.
-GRASP_HEIGHT_RANGE_M = (0.8, 1.45)
+# it, at 1.36 m, is not. On a 0.56 m wide ladder of 0.248 m pitch (tasks-v0 seed 1012) both
+# clamps stay 4-9 mm off rungs 4 and 5 (0.99 and 1.24 m: the chest leaning back and both
+# shoulder rolls at their limits) and reach rung 6 at 1.49 m, above the 1.45 m this was.
+GRASP_HEIGHT_RANGE_M = (0.8, 1.5)
 MAX_SEQUENCE_LENGTH = 400  # stances: a pattern that does not climb is stopped there
 
 

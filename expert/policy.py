@@ -50,8 +50,10 @@ EXPERT_PLANNING_BUDGET = 5000  # SQP iterations per plan
 # 7: the floor is a shape the postures keep clear of, a lifted sole rests on its surface at
 # most, expert.stance_problem.clearance_pairs; 8: with no pattern asked for, the planner falls
 # back on the next of expert.climbing_pattern.candidate_patterns where the ladder's default
-# gives no plan, so a failure cached before may now have a plan).
-PLAN_REVISION = 8
+# gives no plan, so a failure cached before may now have a plan; 9 went to the knees kept out
+# of the rung gaps, reverted; 10: the hands may grasp from the floor a rung up to 1.5 m high,
+# expert.climbing_pattern.GRASP_HEIGHT_RANGE_M).
+PLAN_REVISION = 10
 STANDING_COM_CENTERING = 1000.0  # per m^2 (the planner's default: 100)
 # per rad^2 of a held clamp's turn about its bar (the planner's default: 0, free within
 # planner.HELD_TURN_RAD). Free, the posture generator swung the mount's left clamp 1 rad and

@@ -8,6 +8,7 @@ from dataclasses import replace
 from expert.climbing_pattern import (
     CLIMBING_PATTERNS,
     DESCENT_HAND_ABOVE_FOOT_M,
+    GRASP_HEIGHT_RANGE_M,
     ClimbingPattern,
     candidate_patterns,
     climbing_sequence,
@@ -82,7 +83,8 @@ def test_the_grasp_rung_candidates_start_nearest_the_reaching_height():
         heights = [float(ladder.rung_center(r)[2]) for r in grasp_rung_candidates(ladder)]
         distances = [abs(h - 1.0) for h in heights]
         assert distances == sorted(distances)
-        assert all(0.8 <= h <= 1.45 for h in heights[1:])
+        low_m, high_m = GRASP_HEIGHT_RANGE_M
+        assert all(low_m <= h <= high_m for h in heights[1:])
 
 
 def test_the_hands_grasp_the_rung_asked_for():

@@ -63,6 +63,10 @@ THICK_SQUARE = ISO.replace(angle_deg=80.98, pitch=0.2375, first_rung_height=0.23
                            clear_width=0.5626, rung_profile="square", rung_depth=0.0347,
                            rung_thickness=0.0347, stringer_depth=0.0554,
                            stringer_thickness=0.0095, friction=0.61)
+# tasks-v0's seed 1012 (LadderClimb-v0), rounded: a low pitch, rungs 4 and 5 out of reach.
+LOW_PITCH_ROUND = ISO.replace(angle_deg=83.67, pitch=0.248, first_rung_height=0.248,
+                              clear_width=0.556, rung_diameter=0.0328, stringer_depth=0.0698,
+                              stringer_thickness=0.0108, friction=0.65)
 LEANING_ROUND = ISO.replace(angle_deg=76.88, pitch=0.2251, first_rung_height=0.2251,
                             clear_width=0.426, rung_diameter=0.0251, stringer_depth=0.0555,
                             stringer_thickness=0.0113, friction=0.82)
@@ -506,6 +510,22 @@ def test_the_hands_grasp_from_the_floor_a_rung_both_clamps_reach(robot):
     assert both.surface("right_foot") == both.surface("left_foot") == "floor"
     final = plan.stances[-1].stance
     assert {final.surface("right_foot"), final.surface("left_foot")} <= {"rung_1", "rung_2"}
+    assert check_plan(plan, robot).passed
+
+
+def test_the_hands_grasp_from_the_floor_a_rung_up_to_one_and_a_half_metres(robot):
+    """On a 0.56 m wide ladder of 0.248 m pitch (tasks-v0's climb seed 1012, rounded), both
+    clamps stay 4-9 mm off rung 4 (0.99 m) and rung 5 (1.24 m) from the floor: the chest
+    leaning back at its limit and each shoulder's roll at its inward limit, the clamps the
+    width of the shoulders apart. Rung 6, at 1.49 m, is reached (it was out of the grasp
+    heights, up to 1.45 m, and that climb had no plan: the budget spent at stance 2)."""
+    assert grasp_rung_candidates(LOW_PITCH_ROUND) == [4, 5, 6]
+    plan = plan_climb(LOW_PITCH_ROUND, jaw_stop_rad=JAW_STOP, target_rung=1,
+                      settings=expert_config("LadderMount-v0").planner,
+                      q_start=robot.half_sitting(), robot=robot)
+    both = plan.stances[2].stance
+    assert both.surface("right_hand") == both.surface("left_hand") == "rung_6"
+    assert both.surface("right_foot") == both.surface("left_foot") == "floor"
     assert check_plan(plan, robot).passed
 
 
