@@ -33,6 +33,10 @@ Every returned plan has passed :func:`expert.plan_checker.check_plan`. Never imp
 
 from __future__ import annotations
 
+import copy
+import dataclasses
+import hashlib
+import pickle
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
@@ -364,6 +368,11 @@ class _Context:
         # (limb, surface) -> the turns [rad] its clamp keeps on that rectangular bar, chosen
         # where the bar fits the cavity (fit_grasps); a strategy chooses its own.
         self.fit_windows: dict[tuple[str, str], tuple[float, float]] = {}
+        # The answers of the solves made, by problem and guess (_solve_key): the strategies and
+        # the grasp rung's search pose the same problems from the same guesses again (the
+        # tasks-v0 climb seed 1000: 5 of 80 solves, 238 of 1220 SQP iterations), and the
+        # generator is deterministic, so an answer known is not solved nor counted again.
+        self.solved: dict[str, PostureResult] = {}
 
     def spend(self, result, where: str, stances: int = 1):
         """Counts ``result``'s iterations against the budget, a global solve's times the square
@@ -381,7 +390,15 @@ class _Context:
         lowered to what the budget has left (never raised again, so a problem tried from
         several guesses stays within it)."""
         problem.max_iterations = self.affordable(problem.max_iterations, where)
-        return self.spend(generate_posture(problem, q_init, lambda_init), where)
+        key = _solve_key(problem, q_init, lambda_init)
+        known = self.solved.get(key)
+        if known is not None:
+            if not known.converged:
+                self.last_failure = f"{where}: {known.status}"
+            return copy.deepcopy(known)
+        result = self.spend(generate_posture(problem, q_init, lambda_init), where)
+        self.solved[key] = copy.deepcopy(result)
+        return result
 
     def solve_window(self, problems: list[PostureProblem], q_inits: list[np.ndarray],
                      where: str):
@@ -536,6 +553,17 @@ def _report(index: int, stances: list[Stance], result: PostureResult) -> Infeasi
     change = str(stances[index - 1].change_to(stances[index])) if index > 0 else ""
     return InfeasibilityReport(index, stances[index], change, worst, residuals[worst],
                                result.status)
+
+
+def _solve_key(problem: PostureProblem, q_init: np.ndarray,
+               lambda_init: np.ndarray | None) -> str:
+    """A digest of everything a posture solve depends on: the problem's fields (but the robot
+    and the collision geometry, one per planning run) and the guess, bit for bit."""
+    fields = {f.name: getattr(problem, f.name) for f in dataclasses.fields(problem)
+              if f.name not in ("robot", "collision")}
+    guess = (np.asarray(q_init, dtype=float).tobytes(),
+             None if lambda_init is None else np.asarray(lambda_init, dtype=float).tobytes())
+    return hashlib.sha256(pickle.dumps((fields, guess))).hexdigest()
 
 
 def _solve_sequential(ctx: _Context, stances: list[Stance], q_start: np.ndarray | None,

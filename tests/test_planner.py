@@ -286,6 +286,29 @@ def test_the_plan_keeps_the_soles_where_the_robot_stands(robot):
     assert checked >= 6  # both soles in the first stances, the left one until it steps up
 
 
+def test_a_solve_asked_again_is_answered_from_the_first_and_not_counted(robot):
+    """The strategies and the grasp rung's search pose the same problem from the same guess
+    again: the planning run answers it from the first solve, bit for bit, without spending
+    iterations; a changed guess is solved afresh; a caller changing its answer changes
+    nothing kept."""
+    ctx = expert.planner._Context(ISO, JAW_STOP, PlannerSettings(), robot)
+    stance = Stance.of(right_foot="floor", left_foot="floor", right_hand="rung_4")
+    problem = ctx.problem(stance)
+    q_init = robot.half_sitting()
+    first = ctx.solve(problem, q_init, None, "stance 1")
+    spent = ctx.iterations
+    assert spent == first.iterations > 0
+    first.q[:] = np.nan  # the caller's copy
+    again = ctx.solve(problem, q_init.copy(), None, "stance 1")
+    assert ctx.iterations == spent
+    fresh = expert.planner.generate_posture(problem, q_init)
+    assert np.array_equal(again.q, fresh.q) and again.status == fresh.status
+    moved = q_init.copy()
+    moved[7] += 1e-3
+    ctx.solve(problem, moved, None, "stance 1")
+    assert ctx.iterations > spent
+
+
 def test_the_iteration_budget_stops_a_search_the_same_way_every_time(robot):
     start = Stance.of(right_foot="floor", left_foot="floor")
     stances = user_sequence(start, [("add", "right_hand", "rung_9")], ISO)
